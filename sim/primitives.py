@@ -1,0 +1,75 @@
+"""Procedural meshes for defaults, tests and benchmarks (no files)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plane(cells: int = 99, size: float = 1.0, jitter: float = 0.25,
+          rng: np.random.Generator | int | None = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A square plane in z = 0 triangulated from a ``cells × cells`` grid.
+
+    ``2·cells²`` triangles: 99 cells give 19,602, the paper's Fig. 11 mud mesh.  Interior
+    vertices are jittered by up to ``jitter`` × the cell size and every quad's diagonal is
+    chosen at random, so the mesh is unstructured enough not to imprint grid directions
+    on the cracks (§4.2: the paper avoids identically uniform conditions).
+
+    Returns
+    -------
+    positions : (N, 3) float64, faces : (M, 3) int64 (counter-clockwise seen from +z).
+    """
+    if cells < 1:
+        raise ValueError(f"cells: expected ≥ 1, got {cells}")
+    if not 0 <= jitter < 0.5:
+        raise ValueError(f"jitter: expected in [0, 0.5), got {jitter}")
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    n = cells + 1
+    h = size / cells
+    ij = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)
+    xy = ij * h - 0.5 * size
+    if jitter > 0:
+        interior = (ij > 0).all(1) & (ij < cells).all(1)
+        xy[interior] += rng.uniform(-jitter * h, jitter * h, size=(interior.sum(), 2))
+    pos = np.column_stack([xy, np.zeros(len(xy))])
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    v00 = (i * n + j).ravel()
+    v10 = ((i + 1) * n + j).ravel()
+    v01 = (i * n + j + 1).ravel()
+    v11 = ((i + 1) * n + j + 1).ravel()
+    flip = rng.random(v00.size) < 0.5 if jitter > 0 else np.zeros(v00.size, bool)
+    a = np.where(flip[:, None], np.column_stack([v00, v10, v01]), np.column_stack([v00, v10, v11]))
+    b = np.where(flip[:, None], np.column_stack([v10, v11, v01]), np.column_stack([v00, v11, v01]))
+    faces = np.empty((2 * v00.size, 3), np.int64)
+    faces[0::2] = a
+    faces[1::2] = b
+    return pos, faces
+
+
+def icosphere(subdivisions: int = 3, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """A closed sphere from a subdivided icosahedron (``20·4^s`` triangles)."""
+    t = (1 + 5 ** 0.5) / 2
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]],
+                 float)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
+                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
+                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
+                  [8, 6, 7], [9, 8, 1]], np.int64)
+    verts = [x / np.linalg.norm(x) for x in v]
+    for _ in range(subdivisions):
+        cache: dict[tuple[int, int], int] = {}
+
+        def mid(a: int, b: int) -> int:
+            key = (a, b) if a < b else (b, a)
+            if key not in cache:
+                m = verts[a] + verts[b]
+                verts.append(m / np.linalg.norm(m))
+                cache[key] = len(verts) - 1
+            return cache[key]
+
+        nf = []
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        f = np.array(nf, np.int64)
+    return radius * np.array(verts), f

@@ -1,0 +1,247 @@
+"""Nodal forces (Eq. 1) and first-order stress relaxation (Eqs. 4–9).
+
+Iben & O'Brien 2009, §3.3 and §4.1.
+
+Stress is stored per element as the symmetric 2×2 tensor in the element's frame, packed
+``(σ11, σ22, σ12)``.  With ``G`` and ``F`` from :mod:`sim.geometry`, Eq. 1 reads
+
+    f_i = −A · F σ G_iᵀ                                   (3-vector, world frame)
+
+because ``Σ_j p_j Σ_l β_jl (·)_l = F (·)``.  Relaxation moves every free node virtually
+by ``Δp_n = Δt g_n`` (Eq. 4), ``g_n`` the summed force, and adds the resulting change of
+the linearised Green strain (Eqs. 5–9, stress = strain with constant 1):
+
+    ∂ε_ij/∂p_[n]r = ½ (F_ri G_nj + G_ni F_rj)                        (Eq. 8, corrected)
+    Δσ = Σ_n ∂ε/∂p_n · Δp_n = ½ (Fᵀ D + Dᵀ F),   D = Σ_n Δp_n G_nᵀ      (Eq. 9)
+
+Eq. 8 as printed repeats its first term (``β_mi β_nj`` twice); the derivative of the
+symmetric ``ε`` must be symmetric in ``i, j``, which the form above is.
+
+Stability and the step size.  Write ``C`` for the linear map from nodal displacements to
+element strains.  Then ``g = −Cᵀ A σ`` and one step is ``σ ← σ − Δt C Cᵀ A σ``, so the
+elastic energy ``Σ A |σ|²`` never increases when ``Δt ≤ 2 / λ_max(K)`` with the
+stiffness ``K = Cᵀ A C``.  Each entry of ``K`` scales as ``A |G|² ∼ h² / h² = 1``: the
+stable step is *independent of element size and of mesh scale*; only element shape
+enters (β conditioning bounds it for slivers).  :func:`stable_dt` returns a guaranteed
+bound from Gershgorin's theorem.
+
+Relaxation time and resolution.  Because the step is dimensionless, one step spreads
+stress by about one ring of elements: relief from a free boundary reaches ≈ ``h √(t)``
+after a simulated time ``t = steps · Δt`` on a mesh with edge length ``h``.  To reach the
+same world distance on a mesh refined by a factor ``k`` in edge length takes ``k²`` times
+the steps.  :class:`sim.simulate.SimParams` exposes ``reference_edge_length`` to scale
+step counts accordingly (see there).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+# W columns (see sim.geometry): G[j, k] at 2j + k, F[r, k] at 6 + 2r + k, area at 12.
+
+
+@nb.njit(cache=True, fastmath=True)
+def nodal_forces(faces, W, stress, n_vertices, out):
+    """Sum of element forces on every node (Eq. 1): ``f_i = −A F σ G_iᵀ``.
+
+    Parameters
+    ----------
+    faces : (M, 3) int64
+    W : (M, 13) float64 — packed G, F, area (:mod:`sim.geometry`).
+    stress : (M, 3) float64 — (σ11, σ22, σ12) in each element's frame.
+    n_vertices : int
+    out : (≥N, 3) float64 — overwritten with g_n.
+    """
+    for n in range(n_vertices):
+        out[n, 0] = 0.0
+        out[n, 1] = 0.0
+        out[n, 2] = 0.0
+    for f in range(faces.shape[0]):
+        a = W[f, 12]
+        s11 = stress[f, 0]
+        s22 = stress[f, 1]
+        s12 = stress[f, 2]
+        for i in range(3):
+            gi0 = W[f, 2 * i]
+            gi1 = W[f, 2 * i + 1]
+            w0 = s11 * gi0 + s12 * gi1
+            w1 = s12 * gi0 + s22 * gi1
+            v = faces[f, i]
+            out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
+            out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
+            out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
+
+
+@nb.njit(cache=True, fastmath=True)
+def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp):
+    """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
+
+    Parameters
+    ----------
+    faces : (M, 3) int64; W : (M, 13) packed element data.
+    stress : (M, 3) float64 — updated in place.
+    fixed : (≥N,) bool — fixed-boundary vertices get zero net force (§4.1).
+    dt : float — step Δt (dimensionless, see module notes).
+    n_steps : int
+    rate : (M, 3) float64 or None — stress added per unit simulated time, i.e.
+        ``rate · dt`` per step (e.g. per-step shrinkage cδ, §4.2).
+    g : (≥N, 3) float64 — scratch; holds the net forces of the last step on return.
+    disp : (≥N, 3) float64 or None — accumulates ``Σ Δt g`` per node (for Eq. 15).
+    """
+    M = faces.shape[0]
+    N = n_vertices
+    nfix = 0
+    for n in range(N):
+        if fixed[n]:
+            nfix += 1
+    fix_idx = np.empty(nfix, np.int64)
+    k = 0
+    for n in range(N):
+        if fixed[n]:
+            fix_idx[k] = n
+            k += 1
+    for _ in range(n_steps):
+        nodal_forces(faces, W, stress, N, g)
+        for k in range(nfix):
+            g[fix_idx[k], 0] = 0.0
+            g[fix_idx[k], 1] = 0.0
+            g[fix_idx[k], 2] = 0.0
+        if disp is not None:
+            for n in range(N):
+                disp[n, 0] += dt * g[n, 0]
+                disp[n, 1] += dt * g[n, 1]
+                disp[n, 2] += dt * g[n, 2]
+        for f in range(M):
+            # D = Σ_n Δp_n G_nᵀ (3×2) and Δσ = sym(Fᵀ D)  (Eq. 9 with Eq. 8 corrected)
+            d00 = 0.0
+            d01 = 0.0
+            d10 = 0.0
+            d11 = 0.0
+            for i in range(3):
+                v = faces[f, i]
+                p0 = W[f, 6] * g[v, 0] + W[f, 8] * g[v, 1] + W[f, 10] * g[v, 2]
+                p1 = W[f, 7] * g[v, 0] + W[f, 9] * g[v, 1] + W[f, 11] * g[v, 2]
+                gi0 = W[f, 2 * i]
+                gi1 = W[f, 2 * i + 1]
+                d00 += p0 * gi0
+                d01 += p0 * gi1
+                d10 += p1 * gi0
+                d11 += p1 * gi1
+            stress[f, 0] += dt * d00
+            stress[f, 1] += dt * d11
+            stress[f, 2] += dt * 0.5 * (d01 + d10)
+            if rate is not None:
+                stress[f, 0] += dt * rate[f, 0]
+                stress[f, 1] += dt * rate[f, 1]
+                stress[f, 2] += dt * rate[f, 2]
+
+
+@nb.njit(cache=True)
+def stiffness_bound(faces, W, fixed, n_vertices, scratch):
+    """Gershgorin upper bound on ``λ_max(K)``, ``K = Cᵀ A C`` (see module notes).
+
+    Row ``n`` of ``K`` is bounded by ``Σ_f A_f ‖F_f‖² ‖G_fn‖ Σ_m ‖G_fm‖`` (operator
+    norms: ‖C_fn‖ ≤ ‖F_f‖₂ ‖G_fn‖).  Fixed vertices are excluded (their rows are zero).
+    """
+    for n in range(n_vertices):
+        scratch[n] = 0.0
+    for f in range(faces.shape[0]):
+        fn2 = 0.0  # ‖F‖₂² ≤ ‖F‖_F² (cheap, still an upper bound)
+        for c in range(6, 12):
+            fn2 += W[f, c] ** 2
+        g0 = np.sqrt(W[f, 0] ** 2 + W[f, 1] ** 2)
+        g1 = np.sqrt(W[f, 2] ** 2 + W[f, 3] ** 2)
+        g2 = np.sqrt(W[f, 4] ** 2 + W[f, 5] ** 2)
+        c = W[f, 12] * fn2 * (g0 + g1 + g2)
+        scratch[faces[f, 0]] += c * g0
+        scratch[faces[f, 1]] += c * g1
+        scratch[faces[f, 2]] += c * g2
+    best = 0.0
+    for n in range(n_vertices):
+        if not fixed[n] and scratch[n] > best:
+            best = scratch[n]
+    return best
+
+
+@nb.njit(cache=True)
+def stiffness_apply(faces, W, fixed, n_vertices, u, out):
+    """``out = K u`` with ``K = Cᵀ A C`` (fixed vertices' rows and columns removed)."""
+    for n in range(n_vertices):
+        out[n, 0] = 0.0
+        out[n, 1] = 0.0
+        out[n, 2] = 0.0
+    for f in range(faces.shape[0]):
+        d00 = 0.0
+        d01 = 0.0
+        d10 = 0.0
+        d11 = 0.0
+        for i in range(3):
+            v = faces[f, i]
+            if fixed[v]:
+                continue
+            p0 = W[f, 6] * u[v, 0] + W[f, 8] * u[v, 1] + W[f, 10] * u[v, 2]
+            p1 = W[f, 7] * u[v, 0] + W[f, 9] * u[v, 1] + W[f, 11] * u[v, 2]
+            d00 += p0 * W[f, 2 * i]
+            d01 += p0 * W[f, 2 * i + 1]
+            d10 += p1 * W[f, 2 * i]
+            d11 += p1 * W[f, 2 * i + 1]
+        e12 = 0.5 * (d01 + d10)
+        a = W[f, 12]
+        for i in range(3):
+            v = faces[f, i]
+            if fixed[v]:
+                continue
+            w0 = d00 * W[f, 2 * i] + e12 * W[f, 2 * i + 1]
+            w1 = e12 * W[f, 2 * i] + d11 * W[f, 2 * i + 1]
+            out[v, 0] += a * (W[f, 6] * w0 + W[f, 7] * w1)
+            out[v, 1] += a * (W[f, 8] * w0 + W[f, 9] * w1)
+            out[v, 2] += a * (W[f, 10] * w0 + W[f, 11] * w1)
+
+
+def gershgorin_bound(faces, W, fixed, n_vertices: int) -> float:
+    """Cheap guaranteed upper bound on λ_max(K) (see :func:`stiffness_bound`)."""
+    return stiffness_bound(faces, W, fixed, n_vertices, np.empty(n_vertices))
+
+
+def max_stiffness_eigenvalue(faces, W, fixed, n_vertices: int, iterations: int = 40) -> float:
+    """Estimate ``λ_max(K)`` by power iteration from a fixed start (deterministic).
+
+    The Rayleigh quotient approaches λ_max from below; :func:`stable_dt` adds a margin
+    and caps the result by the Gershgorin bound, which is guaranteed but about 3× loose
+    on typical meshes.
+    """
+    u = np.sin(np.arange(3 * n_vertices, dtype=np.float64) * 0.7071 + 0.3).reshape(-1, 3)
+    out = np.empty_like(u)
+    lam = 0.0
+    for _ in range(iterations):
+        stiffness_apply(faces, W, fixed, n_vertices, u, out)
+        nu = float(np.sum(u * u))
+        no = float(np.sqrt(np.sum(out * out)))
+        if nu == 0.0 or no == 0.0:
+            break
+        lam = float(np.sum(out * u)) / nu
+        u, out = out / no, u
+    return lam
+
+
+POWER_MARGIN = 1.1  #: power iteration underestimates λ_max: take this margin on top
+
+
+def stable_dt(faces, W, fixed, n_vertices: int, safety: float = 0.5) -> float:
+    """Step size ``Δt = safety · 2 / λ_max(K)`` (λ_max estimated with a 10 % margin).
+
+    ``safety ≤ 1`` keeps the energy decreasing (Δt λ_max ≤ 2); 0.5, the default, also
+    keeps every mode free of oscillation (Δt λ ≤ 1).
+    """
+    lam = POWER_MARGIN * max_stiffness_eigenvalue(faces, W, fixed, n_vertices)
+    lam = min(lam, gershgorin_bound(faces, W, fixed, n_vertices))
+    if lam <= 0.0:
+        return 1.0
+    return safety * 2.0 / lam
+
+
+def elastic_energy(stress: np.ndarray, area: np.ndarray) -> float:
+    """``Σ_f A_f |σ_f|²_F`` for packed stresses (M, 3)."""
+    s = stress
+    return float(np.sum(area * (s[:, 0] ** 2 + s[:, 1] ** 2 + 2.0 * s[:, 2] ** 2)))

@@ -1,0 +1,331 @@
+"""The crack-pattern simulation loop (Iben & O'Brien 2009, §3.1).
+
+    1. initialise the stress field from the heuristics, optionally relax it;
+    2. compute every node's separation tensor (Eq. 3) and queue the failing nodes;
+    3. while a node fails: crack it (§4.3), relax (Eqs. 4–9, plus per-step stress rates),
+       update the queue.
+
+Relaxation is specified in *simulated time* (Σ Δt), not in steps, so that presets do not
+depend on the step size.  Δt is chosen per pass from the stiffness of the mesh
+(:func:`sim.relax.stable_dt`) and only shrinks if cracking stiffens it.
+
+Rounds.  The paper cracks one node, relaxes, then re-evaluates every node.  The
+re-evaluation (Eq. 3 everywhere) dominates the cost, so by default a *round* cracks
+several failing nodes at once and re-evaluates once.  A round takes, in decreasing
+``v⁺`` order, nodes that
+
+* have ``v⁺ ≥ τ + round_band · (v⁺_max − τ)`` — only the nodes the sequential queue
+  would also reach next (a low, marginal node waits: a growing crack may relieve it);
+* lie at least ``min_crack_separation`` mean edge lengths from every node cracked
+  earlier in the round, with a one-ring untouched by them — cracks that far apart do
+  not interact within one relaxation interval;
+
+and then relaxes ``relax_time_per_event`` × (number of events) so that the relaxation
+per event matches the paper's.  ``max_cracks_per_round = 1`` restores the paper's
+one-crack-per-evaluation loop; the tests show both give similar crack statistics.
+
+Relaxation time and resolution (see :mod:`sim.relax`).  Δt is dimensionless and does
+not depend on element size or mesh scale; relief spreads about one element ring per unit
+time.  A preset tuned at edge length ``h_ref`` keeps its pattern in world units on a mesh
+of edge length ``h`` when the relaxation per event is multiplied by ``h_ref / h`` (cracks
+advance one edge per event, so a crack front crosses a world distance in ``∝ 1/h``
+events, and relief must spread the same world distance meanwhile) and the initial
+relaxation by ``(h_ref / h)²`` (pure diffusion time).  Give ``reference_edge_length`` to
+apply this; without it the times are used as given, and a pattern keeps its size in
+units of triangles instead.
+
+Stop conditions: no node above τ (and no stress rate that could raise one), the event
+limit, the relaxation-step limit, or the wall-clock budget.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import relax, separation
+from .crack import CrackPolicy, crack_node
+from .fields.base import StressField
+from .mesh import CrackMesh, SimResult
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Settings of one simulation pass.
+
+    Attributes
+    ----------
+    toughness : τ, material toughness (stress units: a node fails when the largest
+        eigenvalue of its normalised separation tensor exceeds it, §3.4).  Under uniform
+        isotropic tension c a node has v⁺ ≈ c/4, so τ just below c/4 cracks readily.
+    alpha : α of Eq. 14 in [0, 1]: 0.5 jagged, 0.8–0.9 long straight cracks.
+    residual_constant : added to the residual v* (§4.3; 0.25 for glaze), stress units.
+    snap_edge_deg, snap_crack_deg : θ₁, θ₂ of Fig. 10 (degrees).
+    min_area_fraction : smallest piece a split may leave, × mean input triangle area.
+    relax_time_initial : relaxation before the first crack (§3.1 step 1), simulated time.
+    relax_time_per_event : relaxation after each crack event, simulated time.
+    max_events, max_relax_steps, time_budget_s : stop conditions (per pass).
+    max_cracks_per_round : cracks per evaluation (1 = the paper's loop).
+    min_crack_separation : minimum distance between cracks of one round, in mean edge
+        lengths.
+    round_band : only nodes with v⁺ ≥ τ + round_band·(v⁺_max − τ) join a round.
+    dt_safety : Δt as a fraction of the largest energy-stable step (≤ 1).
+    reference_edge_length : edge length the relaxation times were tuned at (mesh
+        units), or None to use them as given.
+    pass_index : recorded with every crack edge of this pass (multi-pass runs, Fig. 9).
+    """
+
+    toughness: float = 0.24
+    alpha: float = 0.85
+    residual_constant: float = 0.0
+    snap_edge_deg: float = 15.0
+    snap_crack_deg: float = 25.0
+    min_area_fraction: float = 0.02
+    relax_time_initial: float = 0.0
+    relax_time_per_event: float = 0.1
+    max_events: int = 1_000_000
+    max_relax_steps: int = 10_000_000
+    time_budget_s: float = math.inf
+    max_cracks_per_round: int = 64
+    min_crack_separation: float = 6.0
+    round_band: float = 0.5
+    dt_safety: float = 0.5
+    reference_edge_length: float | None = None
+    pass_index: int = 0
+
+    def __post_init__(self):
+        def need(ok: bool, name: str, what: str):
+            if not ok:
+                raise ValueError(f"SimParams.{name}: expected {what}, got {getattr(self, name)!r}")
+
+        need(self.toughness > 0, "toughness", "a positive toughness τ")
+        need(0.0 <= self.alpha <= 1.0, "alpha",
+             "α in [0, 1] (Eq. 14: α > 1 makes the separation grow without bound)")
+        need(self.residual_constant >= 0, "residual_constant", "≥ 0")
+        need(0 <= self.snap_edge_deg < 90, "snap_edge_deg", "an angle in [0, 90) degrees")
+        need(0 <= self.snap_crack_deg < 90, "snap_crack_deg", "an angle in [0, 90) degrees")
+        need(0 < self.min_area_fraction < 0.5, "min_area_fraction", "a fraction in (0, 0.5)")
+        need(self.relax_time_initial >= 0, "relax_time_initial", "≥ 0")
+        need(self.relax_time_per_event >= 0, "relax_time_per_event", "≥ 0")
+        need(self.max_events >= 0, "max_events", "≥ 0")
+        need(self.max_relax_steps >= 0, "max_relax_steps", "≥ 0")
+        need(self.time_budget_s > 0, "time_budget_s", "> 0 seconds")
+        need(self.max_cracks_per_round >= 1, "max_cracks_per_round", "≥ 1")
+        need(self.min_crack_separation >= 0, "min_crack_separation", "≥ 0 edge lengths")
+        need(0 <= self.round_band <= 1, "round_band", "in [0, 1]")
+        need(0 < self.dt_safety <= 1, "dt_safety", "in (0, 1]")
+        need(self.reference_edge_length is None or self.reference_edge_length > 0,
+             "reference_edge_length", "None or > 0")
+
+    @property
+    def policy(self) -> CrackPolicy:
+        return CrackPolicy(self.snap_edge_deg, self.snap_crack_deg, self.min_area_fraction)
+
+
+@dataclass(frozen=True)
+class CrackEvent:
+    """Passed to ``on_event`` after every crack event.
+
+    Attributes
+    ----------
+    index : 1-based event number.  time : simulated time (Σ Δt over relaxation steps).
+    node : the vertex that cracked.  position : its position (3,).
+    normal : crack-plane normal n̂⁺ (3,).  value : its v⁺.
+    edges : ids of the crack edges this event added (rows of the crack record).
+    pass_index : the pass.
+    """
+
+    index: int
+    time: float
+    node: int
+    position: np.ndarray
+    normal: np.ndarray
+    value: float
+    edges: tuple[int, ...]
+    pass_index: int
+
+
+class Simulation:
+    """Runs passes of the loop on one :class:`CrackMesh` (keeps counters between them)."""
+
+    def __init__(self, mesh: CrackMesh, seed: int | np.random.Generator = 0):
+        self.mesh = mesh
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.n_events = 0
+        self.n_steps = 0
+        self.time = 0.0
+        self.stop_reason = "not run"
+        self._g = np.zeros((0, 3))
+        self._blocked: set[int] = set()
+
+    # -- kernels on the live arrays
+    def _dt(self, safety: float) -> float:
+        m = self.mesh
+        return relax.stable_dt(m.faces, m.W, m.fixed, m.n_vertices, safety)
+
+    def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
+        m = self.mesh
+        if n_steps <= 0:
+            return
+        if self._g.shape[0] < m.n_vertices:
+            self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
+        relax.relax_steps(m.faces, m.W, m.stress, m.fixed, m.n_vertices, dt,
+                          n_steps, m.rate if with_rate else None, self._g, m.displacement)
+        self.n_steps += n_steps
+        self.time += n_steps * dt
+
+    def separation(self, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(ζ packed (N, 6), v⁺ (N,)) for the current state (Eq. 3, normalised)."""
+        m = self.mesh
+        zeta = np.empty((m.n_vertices, 6))
+        lam = np.empty(m.n_vertices)
+        separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices,
+                                      scale, m.residual, zeta, lam)
+        return zeta, lam
+
+    # -- one pass
+    def run(self, params: SimParams, fields: Sequence[StressField] = (),
+            on_event: Callable[[CrackEvent], None] | None = None,
+            separation_scale: np.ndarray | None = None) -> str:
+        """Run one pass of the loop; returns the stop reason (also ``self.stop_reason``).
+
+        ``separation_scale`` (N,) multiplies each node's ζ (curvature weighting, §4.2.3).
+        """
+        m = self.mesh
+        t0 = _time.perf_counter()
+        m.update_geometry()
+        m.rate[:] = 0.0  # the rate of this pass replaces any earlier one
+        for fld in fields:
+            s0 = fld.initial_stress(m, self.rng)
+            if s0 is not None:
+                m.stress[:] += _checked(s0, m.n_faces, type(fld).__name__, "initial_stress")
+            r = fld.stress_rate(m, self.rng)
+            if r is not None:
+                m.rate[:] += _checked(r, m.n_faces, type(fld).__name__, "stress_rate")
+        with_rate = bool(np.any(m.rate))
+        dt = self._dt0 = self._dt(params.dt_safety)
+        self._bound0 = relax.gershgorin_bound(m.faces, m.W, m.fixed, m.n_vertices)
+        ratio = 1.0
+        if params.reference_edge_length is not None:
+            ratio = params.reference_edge_length / m.mean_edge_length
+        t_event = params.relax_time_per_event * ratio
+        t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
+        self._steps_left = params.max_relax_steps
+        self._relax_for(params.relax_time_initial * ratio * ratio, dt, with_rate)
+        sep = params.min_crack_separation * m.mean_edge_length
+        events = 0
+        while True:
+            if events >= params.max_events:
+                return self._stop("max_events")
+            if self._steps_left <= 0:
+                return self._stop("max_relax_steps")
+            if _time.perf_counter() - t0 > params.time_budget_s:
+                return self._stop("time_budget")
+            zeta, lam = self.separation(_scale_view(separation_scale, m.n_vertices))
+            order = self._queue(lam, params)
+            if order.size == 0:
+                if not with_rate:
+                    return self._stop("relaxed")
+                self._relax_for(t_idle, dt, with_rate)
+                continue
+            picked = 0
+            picked_pos = np.empty((0, 3))
+            for v in order:
+                v = int(v)
+                if picked >= params.max_cracks_per_round or events >= params.max_events:
+                    break
+                if picked and np.min(np.linalg.norm(picked_pos - m.positions[v], axis=1)) < sep:
+                    continue
+                if any(f in m.dirty_faces for f in m.vf[v]):
+                    continue  # its fan changed this round: its ζ is stale
+                normal = separation.sym3_eigenvector(zeta[v], lam[v])
+                excess = float(lam[v] - params.toughness + params.residual_constant)
+                out = crack_node(m, v, normal, excess, params.alpha, params.policy,
+                                 self.n_events + 1, self.time, params.pass_index)
+                if out is None:
+                    self._blocked.add(v)
+                    continue
+                picked += 1
+                picked_pos = np.vstack([picked_pos, m.positions[v]])
+                self.n_events += 1
+                events += 1
+                if self._blocked:  # a crack changed the fans around it: let them retry
+                    self._blocked.difference_update(
+                        int(u) for f in m.dirty_faces for u in m.faces[f])
+                if on_event is not None:
+                    on_event(CrackEvent(self.n_events, self.time, v, m.positions[v].copy(),
+                                        normal, float(lam[v]), tuple(out.edges),
+                                        params.pass_index))
+            if m.update_geometry():
+                # cracking may stiffen the mesh (clamped slivers): shrink Δt if the
+                # guaranteed bound rose above its value at the start of the pass
+                bound = relax.gershgorin_bound(m.faces, m.W, m.fixed, m.n_vertices)
+                dt = self._dt0 * min(1.0, self._bound0 / bound) if bound > 0 else self._dt0
+            self._relax_for(t_event * max(picked, 1), dt, with_rate)
+
+    def _queue(self, lam: np.ndarray, params: SimParams) -> np.ndarray:
+        """Failing nodes (v⁺ > τ, not blocked) in the round band, by decreasing v⁺."""
+        cand = np.nonzero(lam > params.toughness)[0]
+        if self._blocked and cand.size:
+            cand = cand[~np.isin(cand, np.fromiter(self._blocked, np.int64))]
+        if cand.size == 0:
+            return cand
+        order = cand[np.lexsort((cand, -lam[cand]))]
+        band = params.toughness + params.round_band * (lam[order[0]] - params.toughness)
+        return order[lam[order] >= band]
+
+    def _relax_for(self, duration: float, dt: float, with_rate: bool) -> None:
+        n = min(int(math.ceil(duration / dt - 1e-9)), self._steps_left) if duration > 0 else 0
+        self._steps_left -= n
+        self.relax(n, dt, with_rate)
+
+    def _stop(self, reason: str) -> str:
+        self.stop_reason = reason
+        return reason
+
+    def result(self) -> SimResult:
+        return self.mesh.result(n_events=self.n_events, n_relax_steps=self.n_steps,
+                                sim_time=self.time, stop_reason=self.stop_reason)
+
+
+def _checked(a, m: int, who: str, what: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.shape != (m, 3):
+        raise ValueError(f"{who}.{what}: expected a packed stress array of shape ({m}, 3), "
+                         f"got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{who}.{what}: expected finite stresses, found NaN or inf")
+    return a
+
+
+def _scale_view(scale: np.ndarray | None, n: int) -> np.ndarray | None:
+    if scale is None:
+        return None
+    # vertices made by cracks after the scale was computed inherit 1.0
+    if scale.shape[0] >= n:
+        return scale
+    out = np.ones(n)
+    out[: scale.shape[0]] = scale
+    return out
+
+
+def simulate(mesh: CrackMesh, params: SimParams = SimParams(),
+             fields: Sequence[StressField] = (), *, seed: int | np.random.Generator = 0,
+             on_event: Callable[[CrackEvent], None] | None = None) -> SimResult:
+    """Crack ``mesh`` in place with one pass and return the result (the public entry point).
+
+    Parameters
+    ----------
+    mesh : the mesh to crack (modified in place).
+    params : settings of the pass.
+    fields : stress fields contributing initial stress and stress rates (§4.2).
+    seed : seed or generator for every random choice of the run (deterministic).
+    on_event : called after every crack event with a :class:`CrackEvent`.
+    """
+    sim = Simulation(mesh, seed)
+    sim.run(params, fields, on_event)
+    return sim.result()
