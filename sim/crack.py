@@ -50,7 +50,7 @@ class CrackPolicy:
 
 @dataclass
 class _Candidate:
-    direction: np.ndarray  # unit 3-vector from v
+    direction: tuple  # unit 3-vector from v (plain floats: these are tiny and many)
     vertex: int = -1  # snap target, or −1 for a split
     face: int = -1
     a: int = -1
@@ -58,22 +58,80 @@ class _Candidate:
     t: float = 0.0
 
 
-def _angle(u: np.ndarray, w: np.ndarray) -> float:
-    c = float(np.dot(u, w) / (np.linalg.norm(u) * np.linalg.norm(w)))
+def _sub(p, q):
+    return (p[0] - q[0], p[1] - q[1], p[2] - q[2])
+
+
+def _dot(p, q):
+    return p[0] * q[0] + p[1] * q[1] + p[2] * q[2]
+
+
+def _unit(p):
+    n = math.sqrt(_dot(p, p))
+    return (p[0] / n, p[1] / n, p[2] / n)
+
+
+def _angle(u, w) -> float:
+    """Angle between two 3-vectors in degrees."""
+    c = _dot(u, w) / math.sqrt(_dot(u, u) * _dot(w, w))
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def _unit(x: np.ndarray) -> np.ndarray:
-    return x / np.linalg.norm(x)
+def _tri_area(P, f_vertices) -> float:
+    a, b, c = (P[int(z)] for z in f_vertices)
+    u, w = _sub(b, a), _sub(c, a)
+    x = u[1] * w[2] - u[2] * w[1]
+    y = u[2] * w[0] - u[0] * w[2]
+    z = u[0] * w[1] - u[1] * w[0]
+    return 0.5 * math.sqrt(x * x + y * y + z * z)
 
 
-def find_candidates(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPolicy,
-                    ) -> list[_Candidate]:
+class _Points:
+    """Vertex positions as tuples of floats, converted on first use (fast small math)."""
+
+    def __init__(self, pos: np.ndarray):
+        self._pos = pos
+        self._cache: dict[int, tuple] = {}
+
+    def __getitem__(self, v: int) -> tuple:
+        p = self._cache.get(v)
+        if p is None:
+            p = self._cache[v] = tuple(self._pos[v].tolist())
+        return p
+
+
+MIN_TANGENT = 0.2  #: |n̂⁺ projected on the tangent plane| below this: no usable crack plane
+
+
+def tangent_normal(mesh: CrackMesh, v: int, normal) -> np.ndarray | None:
+    """n̂⁺ projected onto v's tangent plane and renormalised (None if nearly normal).
+
+    On curved surfaces ζ (built from 3-D forces) can tilt n̂⁺ out of the tangent plane;
+    a plane whose normal leans toward the surface normal may miss the fan on one side.
+    Making the crack plane contain the vertex normal (mean of the face normals) keeps
+    both crossings, and changes nothing on flat regions.  (A choice the paper leaves open.)
+    """
+    nv = mesh._normal[mesh.vf[v]].sum(axis=0)
+    ln = math.sqrt(float(nv @ nv))
+    n = np.asarray(normal, dtype=np.float64)
+    if ln > 0:
+        nv /= ln
+        n = n - float(n @ nv) * nv
+    t = math.sqrt(float(n @ n))
+    if t < MIN_TANGENT:
+        return None
+    return n / t
+
+
+def find_candidates(mesh: CrackMesh, v: int, normal, policy: CrackPolicy,
+                    P: _Points | None = None) -> list[_Candidate]:
     """Crossings of the plane (v, normal) with v's fan, after θ₁ and area snapping."""
-    P = mesh._pos
+    P = P or _Points(mesh._pos)
+    n = tuple(float(x) for x in normal)
     pv = P[v]
     edges = mesh.vertex_edges(v)  # neighbour → number of faces on the actual edge
     min_area = policy.min_area_fraction * mesh.mean_input_area
+    faces = mesh._faces
     cands: list[_Candidate] = []
 
     def vertex_ok(z: int) -> bool:
@@ -81,13 +139,12 @@ def find_candidates(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPo
         return edges.get(z, 0) == 2 and not mesh.is_crack_edge(v, z)
 
     for f in mesh.vf[v]:
-        fv = mesh._faces[f]
-        k = int(np.nonzero(fv == v)[0][0])
-        a, b = int(fv[(k + 1) % 3]), int(fv[(k + 2) % 3])
-        da, db = P[a] - pv, P[b] - pv
-        sa, sb = float(np.dot(normal, da)), float(np.dot(normal, db))
-        la, lb = float(np.linalg.norm(da)), float(np.linalg.norm(db))
-        on_a, on_b = abs(sa) <= ON_PLANE_TOL * la, abs(sb) <= ON_PLANE_TOL * lb
+        f0, f1, f2 = faces[f].tolist()
+        a, b = (f1, f2) if f0 == v else ((f2, f0) if f1 == v else (f0, f1))
+        da, db = _sub(P[a], pv), _sub(P[b], pv)
+        sa, sb = _dot(n, da), _dot(n, db)
+        on_a = abs(sa) <= ON_PLANE_TOL * math.sqrt(_dot(da, da))
+        on_b = abs(sb) <= ON_PLANE_TOL * math.sqrt(_dot(db, db))
         if on_a or on_b:
             for z, on, d in ((a, on_a, da), (b, on_b, db)):
                 if on and vertex_ok(z):
@@ -96,7 +153,7 @@ def find_candidates(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPo
         if sa * sb > 0.0:
             continue
         t = sa / (sa - sb)
-        d = da + t * (db - da)
+        d = (da[0] + t * (db[0] - da[0]), da[1] + t * (db[1] - da[1]), da[2] + t * (db[2] - da[2]))
         ta, tb = _angle(d, da), _angle(d, db)
         snap = -1
         if min(ta, tb) < policy.snap_edge_deg:
@@ -104,12 +161,12 @@ def find_candidates(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPo
         else:
             # every face on the crossed edge (neighbour, crack twins) is split at t
             on_edge = mesh.edge_faces.get(mesh.edge_key(a, b), ())
-            smallest = min(mesh.face_area_now(g) for g in on_edge) * min(t, 1.0 - t)
+            smallest = min(_tri_area(P, faces[g]) for g in on_edge) * min(t, 1.0 - t)
             if smallest < min_area:
                 snap = a if t < 0.5 else b
         if snap >= 0:
             if vertex_ok(snap):
-                cands.append(_Candidate(_unit(P[snap] - pv), vertex=snap))
+                cands.append(_Candidate(_unit(_sub(P[snap], pv)), vertex=snap))
         else:
             cands.append(_Candidate(_unit(d), face=f, a=a, b=b, t=t))
     # merge duplicates (same vertex, or directions closer than θ₁: prefer snapping)
@@ -122,15 +179,15 @@ def find_candidates(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPo
     return out
 
 
-def choose_targets(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPolicy,
-                   ) -> list[_Candidate]:
+def choose_targets(mesh: CrackMesh, v: int, normal, policy: CrackPolicy) -> list[_Candidate]:
     """Apply θ₂ (no back-cracking) and the one-way / two-way rule to the candidates."""
-    cands = find_candidates(mesh, v, normal, policy)
+    P = _Points(mesh._pos)
+    cands = find_candidates(mesh, v, normal, policy, P)
     if not cands:
         return []
-    pv = mesh._pos[v]
+    pv = P[v]
     bnd = mesh.boundary_neighbours(v)
-    bdirs = [(_unit(mesh._pos[z] - pv), mesh.is_crack_edge(v, z)) for z in bnd]
+    bdirs = [(_sub(P[z], pv), mesh.is_crack_edge(v, z)) for z in bnd]
 
     def blocked(c: _Candidate) -> bool:
         for d, is_crack in bdirs:
@@ -143,9 +200,19 @@ def choose_targets(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPol
     if not cands:
         return []
     if not bnd:
-        if len(cands) <= 2:
-            if len(cands) == 2 and _angle(cands[0].direction, cands[1].direction) < policy.snap_crack_deg:
-                return cands[:1]
+        if len(cands) == 2 and _angle(cands[0].direction, cands[1].direction) < policy.snap_crack_deg:
+            cands = cands[:1]
+        if len(cands) == 1:
+            # A single segment from an interior node is only a real free boundary when
+            # its far end lies on a boundary or crack (which then separates); a slit with
+            # two tips cannot be represented by duplicating vertices, so refuse it.
+            c = cands[0]
+            if c.vertex >= 0:
+                reaches = bool(mesh.boundary_neighbours(c.vertex))
+            else:
+                reaches = len(mesh.faces_on_edge(c.a, c.b)) == 1
+            return cands if reaches else []
+        if len(cands) == 2:
             return cands
         best, pair = -1.0, (0, 1)
         for i in range(len(cands)):
@@ -154,8 +221,8 @@ def choose_targets(mesh: CrackMesh, v: int, normal: np.ndarray, policy: CrackPol
                 if ang > best:
                     best, pair = ang, (i, j)
         return [cands[pair[0]], cands[pair[1]]]
-    # one way: farthest from every boundary edge at v
-    def clearance(c: _Candidate) -> float:
+
+    def clearance(c: _Candidate) -> float:  # one way: farthest from every boundary edge
         return min(_angle(c.direction, d) for d, _ in bdirs)
 
     return [max(cands, key=clearance)]
@@ -182,6 +249,9 @@ def crack_node(mesh: CrackMesh, v: int, normal: np.ndarray, excess: float, alpha
 
     Returns None when no admissible crack direction exists at v (nothing is changed).
     """
+    normal = tangent_normal(mesh, v, normal)
+    if normal is None:
+        return None
     targets = choose_targets(mesh, v, normal, policy)
     if not targets:
         return None

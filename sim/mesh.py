@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import geometry
+from . import geometry, separation
 
 # Vertex boundary flags (bit mask).
 FREE = 1  #: on an open mesh boundary, free (§4.1: needs no special treatment)
@@ -176,10 +176,12 @@ class CrackMesh:
         self._root = np.arange(N, dtype=np.int64)
         self._residual = np.zeros((N, 6))
         self._disp = np.zeros((N, 3))
+        self._kappa = np.zeros(N)  # fan response κ (sim.separation), length units
         self.n_vertices = N
         # -- face arrays
         self._faces = fcs.copy()
         self._E = np.zeros((M, 3, 2))
+        self._normal = np.zeros((M, 3))  # unit normal e1 × e2 (children inherit it)
         self._W = np.zeros((M, geometry.W_COLS))  # packed G, F, area (sim.geometry)
         self._stress = np.zeros((M, 3))
         self._rate = np.zeros((M, 3))
@@ -218,9 +220,13 @@ class CrackMesh:
         # geometry of the input, β threshold from its mean singular value (§4.3)
         geometry.update_elements(self._pos, self._faces, np.arange(M, dtype=np.int64), self._E,
                                  self._W, self._cracked, 0.0, True)
+        self._normal[:M] = np.cross(self._E[:M, :, 0], self._E[:M, :, 1])
         self.mean_input_area = float(self.area.mean())
         self.mean_edge_length = geometry.mean_edge_length(pos, fcs)
         self.beta_clamp = float(beta_clamp_factor * geometry.singular_values(self.G).mean())
+        ptr, inc = separation.incident_csr(self.faces, N)
+        separation.fan_response(self.faces, self.W, np.arange(N, dtype=np.int64), ptr, inc,
+                                self._kappa)
 
     # ------------------------------------------------------------------ views
     @property
@@ -276,6 +282,11 @@ class CrackMesh:
         return self._residual[: self.n_vertices]
 
     @property
+    def kappa(self) -> np.ndarray:
+        """(N,) fan response κ_n normalising ζ (:func:`sim.separation.fan_response`)."""
+        return self._kappa[: self.n_vertices]
+
+    @property
     def displacement(self) -> np.ndarray:
         return self._disp[: self.n_vertices]
 
@@ -297,7 +308,7 @@ class CrackMesh:
 
     def normals(self) -> np.ndarray:
         """(M, 3) unit face normals (e1 × e2 of each frame)."""
-        return np.cross(self.frames[:, :, 0], self.frames[:, :, 1])
+        return self._normal[: self.n_faces]
 
     # --------------------------------------------------------------- topology
     def edge_key(self, u: int, w: int) -> tuple[int, int]:
@@ -320,11 +331,11 @@ class CrackMesh:
     def vertex_edges(self, v: int) -> dict[int, int]:
         """Neighbours z of v mapped to how many faces share the actual edge (v, z)."""
         cnt: dict[int, int] = {}
+        faces = self._faces
         for f in self.vf[v]:
-            fv = self._faces[f]
-            for z in fv:
+            for z in faces[f].tolist():
                 if z != v:
-                    cnt[int(z)] = cnt.get(int(z), 0) + 1
+                    cnt[z] = cnt.get(z, 0) + 1
         return cnt
 
     def boundary_neighbours(self, v: int) -> list[int]:
@@ -367,7 +378,7 @@ class CrackMesh:
     # ------------------------------------------------------------------ edits
     def _new_vertex(self, like: int, pos: np.ndarray, root: int | None) -> int:
         v = self.n_vertices
-        for name in ("_pos", "_flags", "_root", "_residual", "_disp"):
+        for name in ("_pos", "_flags", "_root", "_residual", "_disp", "_kappa"):
             setattr(self, name, _grow(getattr(self, name), v + 1))
         self._pos[v] = pos
         self._flags[v] = 0
@@ -380,10 +391,12 @@ class CrackMesh:
 
     def _new_face_like(self, f: int) -> int:
         g = self.n_faces
-        for name in ("_faces", "_E", "_W", "_stress", "_rate", "_param", "_bary", "_cracked"):
+        for name in ("_faces", "_E", "_normal", "_W", "_stress", "_rate", "_param", "_bary",
+                     "_cracked"):
             setattr(self, name, _grow(getattr(self, name), g + 1))
         # A child inherits its parent's frame, stress, rate and parameter face.
         self._E[g] = self._E[f]
+        self._normal[g] = self._normal[f]
         self._stress[g] = self._stress[f]
         self._rate[g] = self._rate[f]
         self._param[g] = self._param[f]
@@ -503,10 +516,11 @@ class CrackMesh:
             return f
 
         via: dict[int, list[int]] = {}
+        faces = self._faces
         for f in fl:
-            for z in self._faces[f]:
+            for z in faces[f].tolist():
                 if z != v:
-                    via.setdefault(int(z), []).append(f)
+                    via.setdefault(z, []).append(f)
         for z, fs in via.items():
             if len(fs) == 2 and self.edge_key(v, z) not in self.crack_index:
                 ra, rb = find(fs[0]), find(fs[1])
@@ -518,14 +532,15 @@ class CrackMesh:
         if len(comps) == 1:
             return []
         groups = sorted(comps.values(), key=min)
+        self._dirty.update(groups[0])  # v's fan shrank: its κ must be recomputed
         self._flags[v] |= CRACK
         copies = []
         for grp in groups[1:]:
             c = self._new_vertex(v, self._pos[v], int(self._root[v]))
             self._flags[c] = self._flags[v]
             for f in grp:
-                fv = self._faces[f]
-                fv[fv == v] = c
+                row = faces[f].tolist()
+                faces[f, row.index(v)] = c
                 self._dirty.add(f)
             self.vf[c] = grp
             copies.append(c)
@@ -534,7 +549,8 @@ class CrackMesh:
 
     # -------------------------------------------------------------- geometry
     def update_geometry(self) -> int:
-        """Recompute G, F and area of every face changed since the last call.
+        """Recompute G, F and area of every face changed since the last call, and κ of
+        their vertices.
 
         Faces keep their frames (inherited from the parent); β of cracked faces is
         conditioned (§4.3).  Returns the number of faces updated.
@@ -545,6 +561,12 @@ class CrackMesh:
         self._dirty.clear()
         geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._cracked,
                                  self.beta_clamp, False)
+        verts = np.unique(self._faces[idx])
+        lists = [self.vf[v] for v in verts.tolist()]
+        ptr = np.zeros(len(lists) + 1, np.int64)
+        ptr[1:] = np.cumsum([len(x) for x in lists])
+        inc = np.fromiter((f for x in lists for f in x), np.int64, count=int(ptr[-1]))
+        separation.fan_response(self._faces, self._W, verts, ptr, inc, self._kappa)
         return idx.size
 
     @property

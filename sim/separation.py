@@ -11,15 +11,23 @@ element forces ``f⁺`` and ``f⁻`` on the element's nodes, and per node
 a symmetric 3×3 tensor in world coordinates.  The node fails when its largest
 eigenvalue ``v⁺`` exceeds the toughness τ; the crack plane has normal ``n̂⁺``.
 
-Resolution independence (a choice the paper leaves open).  Forces are stress × length
-(Eq. 1: A·|G| ∼ h), so the raw ``v⁺`` of the same stress field halves when the mesh is
-refined twice as finely, and a fixed τ would depend on the triangle count.  We therefore
-divide ζ by the node's length scale ``ℓ_n = Σ_f A_f |G_fn|`` (half the perimeter of the
-node's one-ring for an interior node, the same quantity for boundary nodes).  Then τ is
-in stress units: under uniform isotropic tension ``c`` a node of a regular mesh has
-``v⁺/ℓ = c/4`` whether it lies in the interior or on a free boundary, at any resolution.
-The optional per-node ``scale`` multiplies ζ (curvature weighting, §4.2.3) and the
-per-node ``residual`` (Eq. 14, stored in the same normalised units) is added last.
+Normalisation (a choice the paper leaves open).  Forces are stress × length (Eq. 1:
+A·|G| ∼ h), so the raw ``v⁺`` of one stress field halves when the mesh is refined twice
+as finely, and it also depends on the shape of each node's fan: under the same
+isotropic tension a node whose incident elements all point one way gets up to twice the
+``v⁺`` of a node with an even fan, so on an unstructured mesh cracks would start where
+the *mesh* is irregular rather than where the stress is high.  We divide ζ by the fan's
+own response to unit isotropic tension, ``κ_n = λ_max(T_n)`` with
+
+    T_n = ½ Σ_f A_f m(F_f G_fnᵀ)        (= ζ_n of the stress σ = δ at an interior node)
+
+which depends on geometry only (:func:`fan_response`, cached per node and updated where
+cracks change the mesh).  Then τ is in stress units and means what it says: under
+uniform isotropic tension ``c`` every interior node has ``v⁺ = c`` exactly, on any mesh
+and at any resolution, and a node on a straight free boundary has ``v⁺ ≈ c`` too (with
+``n̂⁺`` along the boundary: cracks meet free boundaries at right angles).  The optional
+per-node ``scale`` multiplies ζ (curvature weighting, §4.2.3) and the per-node
+``residual`` (Eq. 14, in the same normalised units) is added last.
 """
 
 from __future__ import annotations
@@ -30,13 +38,13 @@ import numpy as np
 from .geometry import _sym2_eig
 
 
-@nb.njit(cache=True)
-def _add_m(acc, v, x, y, z):
-    """acc[v] += m(f) for f = (x, y, z): outer product divided by length (packed 6)."""
+@nb.njit(cache=True, fastmath=True)
+def _add_m(acc, v, x, y, z, sign):
+    """acc[v] += sign · m(f) for f = (x, y, z): outer product over length (packed 6)."""
     n = np.sqrt(x * x + y * y + z * z)
     if n == 0.0:
         return
-    inv = 1.0 / n
+    inv = sign / n
     acc[v, 0] += x * x * inv
     acc[v, 1] += y * y * inv
     acc[v, 2] += z * z * inv
@@ -46,76 +54,126 @@ def _add_m(acc, v, x, y, z):
 
 
 @nb.njit(cache=True, fastmath=True)
-def separation_tensors(faces, W, stress, n_vertices, scale, residual, zeta, lam):
+def _corner_force(W, f, a, i, t11, t22, t12):
+    """Force of stress t on corner i of face f (Eq. 1): −A F t G_iᵀ."""
+    gi0 = W[f, 2 * i]
+    gi1 = W[f, 2 * i + 1]
+    w0 = t11 * gi0 + t12 * gi1
+    w1 = t12 * gi0 + t22 * gi1
+    return (-a * (W[f, 6] * w0 + W[f, 7] * w1),
+            -a * (W[f, 8] * w0 + W[f, 9] * w1),
+            -a * (W[f, 10] * w0 + W[f, 11] * w1))
+
+
+@nb.njit(cache=True, fastmath=True)
+def separation_tensors(faces, W, stress, n_vertices, kappa, scale, residual, zeta, lam,
+                       threshold=-np.inf):
     """ζ (Eq. 3) normalised by ℓ_n, plus residual, and its largest eigenvalue per node.
 
     Parameters
     ----------
     faces : (M, 3) int64; W : (M, 13) packed G, F, area; stress : (M, 3) packed.
     n_vertices : int
+    kappa : (≥N,) float64 — fan response κ_n (:func:`fan_response`), length units.
     scale : (≥N,) float64 or None — per-node multiplier of ζ (§4.2.3).
     residual : (≥N, 6) float64 — Eq. 14 residual tensors (packed xx, yy, zz, xy, yz, xz).
     zeta : (≥N, 6) float64 — output, packed like ``residual``.
     lam : (≥N,) float64 — output, largest eigenvalue ``v⁺`` of ζ (stress units).
+    threshold : float — only where a cheap upper bound of ``v⁺`` (Gershgorin's)
+        exceeds it is the eigenvalue solved exactly; elsewhere ``lam`` holds that bound,
+        which is ≤ threshold.  The loop passes τ: it only needs to know who fails.
     """
     N = n_vertices
-    sp = np.zeros((N, 3))
-    sm = np.zeros((N, 3))
-    mp = np.zeros((N, 6))
-    mm = np.zeros((N, 6))
-    ell = np.zeros(N)
+    sp = np.zeros((N, 3))  # Σ f⁺
+    sm = np.zeros((N, 3))  # Σ f⁻
+    mm = np.zeros((N, 6))  # Σ m(f⁺) − Σ m(f⁻)
     for f in range(faces.shape[0]):
         l1, l2, c, s = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
+        a = W[f, 12]
         # σ⁺ and σ⁻ in the element frame (eigenvectors (c, s) and (−s, c)).
         p1 = max(l1, 0.0)
         p2 = max(l2, 0.0)
         n1 = min(l1, 0.0)
         n2 = min(l2, 0.0)
-        tp11 = p1 * c * c + p2 * s * s
-        tp22 = p1 * s * s + p2 * c * c
-        tp12 = (p1 - p2) * c * s
-        tn11 = n1 * c * c + n2 * s * s
-        tn22 = n1 * s * s + n2 * c * c
-        tn12 = (n1 - n2) * c * s
-        a = W[f, 12]
-        for i in range(3):
-            v = faces[f, i]
-            gi0 = W[f, 2 * i]
-            gi1 = W[f, 2 * i + 1]
-            ell[v] += a * np.sqrt(gi0 * gi0 + gi1 * gi1)
-            # f = −A F σ G_iᵀ  (Eq. 1) for σ⁺ and σ⁻
-            w0 = tp11 * gi0 + tp12 * gi1
-            w1 = tp12 * gi0 + tp22 * gi1
-            x = -a * (W[f, 6] * w0 + W[f, 7] * w1)
-            y = -a * (W[f, 8] * w0 + W[f, 9] * w1)
-            z = -a * (W[f, 10] * w0 + W[f, 11] * w1)
-            sp[v, 0] += x
-            sp[v, 1] += y
-            sp[v, 2] += z
-            _add_m(mp, v, x, y, z)
-            w0 = tn11 * gi0 + tn12 * gi1
-            w1 = tn12 * gi0 + tn22 * gi1
-            x = -a * (W[f, 6] * w0 + W[f, 7] * w1)
-            y = -a * (W[f, 8] * w0 + W[f, 9] * w1)
-            z = -a * (W[f, 10] * w0 + W[f, 11] * w1)
-            sm[v, 0] += x
-            sm[v, 1] += y
-            sm[v, 2] += z
-            _add_m(mm, v, x, y, z)
+        if p1 > 0.0:
+            t11 = p1 * c * c + p2 * s * s
+            t22 = p1 * s * s + p2 * c * c
+            t12 = (p1 - p2) * c * s
+            for i in range(3):
+                v = faces[f, i]
+                x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                sp[v, 0] += x
+                sp[v, 1] += y
+                sp[v, 2] += z
+                _add_m(mm, v, x, y, z, 1.0)
+        if n2 < 0.0:
+            t11 = n1 * c * c + n2 * s * s
+            t22 = n1 * s * s + n2 * c * c
+            t12 = (n1 - n2) * c * s
+            for i in range(3):
+                v = faces[f, i]
+                x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                sm[v, 0] += x
+                sm[v, 1] += y
+                sm[v, 2] += z
+                _add_m(mm, v, x, y, z, -1.0)
     for v in range(N):
+        # ζ = ½(−m(Σf⁺) + Σm(f⁺) + m(Σf⁻) − Σm(f⁻))
         for k in range(6):
             zeta[v, k] = 0.0
-        # ζ = ½(−m(Σf⁺) + Σm(f⁺) + m(Σf⁻) − Σm(f⁻))
-        _add_m(zeta, v, sp[v, 0], sp[v, 1], sp[v, 2])
-        for k in range(6):
-            zeta[v, k] = -zeta[v, k] + mp[v, k] - mm[v, k]
-        _add_m(zeta, v, sm[v, 0], sm[v, 1], sm[v, 2])
-        inv = 0.0 if ell[v] == 0.0 else 0.5 / ell[v]
+        _add_m(zeta, v, sp[v, 0], sp[v, 1], sp[v, 2], -1.0)
+        _add_m(zeta, v, sm[v, 0], sm[v, 1], sm[v, 2], 1.0)
+        inv = 0.0 if kappa[v] <= 0.0 else 0.5 / kappa[v]
         if scale is not None:
             inv *= scale[v]
         for k in range(6):
-            zeta[v, k] = zeta[v, k] * inv + residual[v, k]
-        lam[v] = sym3_max_eigenvalue(zeta[v])
+            zeta[v, k] = (zeta[v, k] + mm[v, k]) * inv + residual[v, k]
+        z = zeta[v]
+        bound = max(z[0] + abs(z[3]) + abs(z[5]),
+                    max(z[1] + abs(z[3]) + abs(z[4]), z[2] + abs(z[4]) + abs(z[5])))
+        lam[v] = sym3_max_eigenvalue(z) if bound > threshold else bound
+
+
+@nb.njit(cache=True)
+def fan_response(faces, W, verts, ptr, inc, kappa):
+    """κ_n = λ_max(T_n), T_n = ½ Σ_f A_f m(F_f G_fnᵀ), for the vertices ``verts``.
+
+    Parameters
+    ----------
+    faces : (M, 3) int64; W : (M, 13) packed element data.
+    verts : (K,) int64 — vertices to update.
+    ptr, inc : CSR lists of incident faces: the faces of ``verts[k]`` are
+        ``inc[ptr[k]:ptr[k + 1]]``.
+    kappa : (≥N,) float64 — written at ``verts`` (length units).
+    """
+    t = np.zeros(6)
+    z = np.zeros((1, 6))
+    for k in range(verts.shape[0]):
+        v = verts[k]
+        for c in range(6):
+            z[0, c] = 0.0
+        for j in range(ptr[k], ptr[k + 1]):
+            f = inc[j]
+            i = 0
+            while faces[f, i] != v:
+                i += 1
+            g0 = W[f, 2 * i]
+            g1 = W[f, 2 * i + 1]
+            x = W[f, 6] * g0 + W[f, 7] * g1
+            y = W[f, 8] * g0 + W[f, 9] * g1
+            q = W[f, 10] * g0 + W[f, 11] * g1
+            _add_m(z, 0, x, y, q, 0.5 * W[f, 12])
+        for c in range(6):
+            t[c] = z[0, c]
+        kappa[v] = sym3_max_eigenvalue(t)
+
+
+def incident_csr(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR (ptr, inc) of the faces incident to every vertex ``0 … n_vertices − 1``."""
+    flat = faces.ravel()
+    ptr = np.zeros(n_vertices + 1, np.int64)
+    ptr[1:] = np.cumsum(np.bincount(flat, minlength=n_vertices))
+    return ptr, (np.argsort(flat, kind="stable") // 3).astype(np.int64)
 
 
 @nb.njit(cache=True)

@@ -61,7 +61,7 @@ class SimParams:
     ----------
     toughness : τ, material toughness (stress units: a node fails when the largest
         eigenvalue of its normalised separation tensor exceeds it, §3.4).  Under uniform
-        isotropic tension c a node has v⁺ ≈ c/4, so τ just below c/4 cracks readily.
+        isotropic tension c every interior node has v⁺ = c (see :mod:`sim.separation`).
     alpha : α of Eq. 14 in [0, 1]: 0.5 jagged, 0.8–0.9 long straight cracks.
     residual_constant : added to the residual v* (§4.3; 0.25 for glaze), stress units.
     snap_edge_deg, snap_crack_deg : θ₁, θ₂ of Fig. 10 (degrees).
@@ -79,7 +79,7 @@ class SimParams:
     pass_index : recorded with every crack edge of this pass (multi-pass runs, Fig. 9).
     """
 
-    toughness: float = 0.24
+    toughness: float = 0.95
     alpha: float = 0.85
     residual_constant: float = 0.0
     snap_edge_deg: float = 15.0
@@ -93,7 +93,7 @@ class SimParams:
     max_cracks_per_round: int = 64
     min_crack_separation: float = 6.0
     round_band: float = 0.5
-    dt_safety: float = 0.5
+    dt_safety: float = 0.9
     reference_edge_length: float | None = None
     pass_index: int = 0
 
@@ -178,13 +178,18 @@ class Simulation:
         self.n_steps += n_steps
         self.time += n_steps * dt
 
-    def separation(self, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ packed (N, 6), v⁺ (N,)) for the current state (Eq. 3, normalised)."""
+    def separation(self, scale: np.ndarray | None = None, threshold: float = -math.inf
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(ζ packed (N, 6), v⁺ (N,)) for the current state (Eq. 3, normalised).
+
+        ``v⁺`` is exact where it may exceed ``threshold`` (see
+        :func:`sim.separation.separation_tensors`).
+        """
         m = self.mesh
         zeta = np.empty((m.n_vertices, 6))
         lam = np.empty(m.n_vertices)
-        separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices,
-                                      scale, m.residual, zeta, lam)
+        separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices, m.kappa,
+                                      scale, m.residual, zeta, lam, threshold)
         return zeta, lam
 
     # -- one pass
@@ -225,7 +230,8 @@ class Simulation:
                 return self._stop("max_relax_steps")
             if _time.perf_counter() - t0 > params.time_budget_s:
                 return self._stop("time_budget")
-            zeta, lam = self.separation(_scale_view(separation_scale, m.n_vertices))
+            zeta, lam = self.separation(_scale_view(separation_scale, m.n_vertices),
+                                         params.toughness)
             order = self._queue(lam, params)
             if order.size == 0:
                 if not with_rate:
