@@ -185,6 +185,7 @@ class CrackMesh:
         self._W = np.zeros((M, geometry.W_COLS))  # packed G, F, area (sim.geometry)
         self._stress = np.zeros((M, 3))
         self._rate = np.zeros((M, 3))
+        self._sepscale = np.ones(M)  # per-face multiplier of ζ (§4.2.3), inherited
         self._param = fp.copy()
         self._bary = cb.copy()
         self._cracked = np.zeros(M, bool)  # made or changed by cracking → β clamped
@@ -252,6 +253,11 @@ class CrackMesh:
     @property
     def rate(self) -> np.ndarray:
         return self._rate[: self.n_faces]
+
+    @property
+    def separation_scale(self) -> np.ndarray:
+        """(M,) per-face multiplier of the separation tensor (§4.2.3), writable view."""
+        return self._sepscale[: self.n_faces]
 
     @property
     def frames(self) -> np.ndarray:
@@ -391,14 +397,15 @@ class CrackMesh:
 
     def _new_face_like(self, f: int) -> int:
         g = self.n_faces
-        for name in ("_faces", "_E", "_normal", "_W", "_stress", "_rate", "_param", "_bary",
-                     "_cracked"):
+        for name in ("_faces", "_E", "_normal", "_W", "_stress", "_rate", "_sepscale", "_param",
+                     "_bary", "_cracked"):
             setattr(self, name, _grow(getattr(self, name), g + 1))
         # A child inherits its parent's frame, stress, rate and parameter face.
         self._E[g] = self._E[f]
         self._normal[g] = self._normal[f]
         self._stress[g] = self._stress[f]
         self._rate[g] = self._rate[f]
+        self._sepscale[g] = self._sepscale[f]
         self._param[g] = self._param[f]
         self.n_faces = g + 1
         return g

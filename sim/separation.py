@@ -26,7 +26,8 @@ cracks change the mesh).  Then τ is in stress units and means what it says: und
 uniform isotropic tension ``c`` every interior node has ``v⁺ = c`` exactly, on any mesh
 and at any resolution, and a node on a straight free boundary has ``v⁺ ≈ c`` too (with
 ``n̂⁺`` along the boundary: cracks meet free boundaries at right angles).  The optional
-per-node ``scale`` multiplies ζ (curvature weighting, §4.2.3) and the per-node
+per-face ``face_scale`` multiplies ζ of each node by the area-weighted mean over its faces
+(curvature weighting, §4.2.3), and the per-node
 ``residual`` (Eq. 14, in the same normalised units) is added last.
 """
 
@@ -66,7 +67,7 @@ def _corner_force(W, f, a, i, t11, t22, t12):
 
 
 @nb.njit(cache=True, fastmath=True)
-def separation_tensors(faces, W, stress, n_vertices, kappa, scale, residual, zeta, lam,
+def separation_tensors(faces, W, stress, n_vertices, kappa, face_scale, residual, zeta, lam,
                        threshold=-np.inf):
     """ζ (Eq. 3) normalised by ℓ_n, plus residual, and its largest eigenvalue per node.
 
@@ -75,7 +76,8 @@ def separation_tensors(faces, W, stress, n_vertices, kappa, scale, residual, zet
     faces : (M, 3) int64; W : (M, 13) packed G, F, area; stress : (M, 3) packed.
     n_vertices : int
     kappa : (≥N,) float64 — fan response κ_n (:func:`fan_response`), length units.
-    scale : (≥N,) float64 or None — per-node multiplier of ζ (§4.2.3).
+    face_scale : (M,) float64 or None — per-face multiplier of ζ; a node takes the
+        area-weighted mean over its faces (§4.2.3).
     residual : (≥N, 6) float64 — Eq. 14 residual tensors (packed xx, yy, zz, xy, yz, xz).
     zeta : (≥N, 6) float64 — output, packed like ``residual``.
     lam : (≥N,) float64 — output, largest eigenvalue ``v⁺`` of ζ (stress units).
@@ -87,6 +89,13 @@ def separation_tensors(faces, W, stress, n_vertices, kappa, scale, residual, zet
     sp = np.zeros((N, 3))  # Σ f⁺
     sm = np.zeros((N, 3))  # Σ f⁻
     mm = np.zeros((N, 6))  # Σ m(f⁺) − Σ m(f⁻)
+    if face_scale is not None:
+        wsum = np.zeros(N)
+        asum = np.zeros(N)
+        for f in range(faces.shape[0]):
+            for i in range(3):
+                wsum[faces[f, i]] += W[f, 12] * face_scale[f]
+                asum[faces[f, i]] += W[f, 12]
     for f in range(faces.shape[0]):
         l1, l2, c, s = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
         a = W[f, 12]
@@ -124,8 +133,8 @@ def separation_tensors(faces, W, stress, n_vertices, kappa, scale, residual, zet
         _add_m(zeta, v, sp[v, 0], sp[v, 1], sp[v, 2], -1.0)
         _add_m(zeta, v, sm[v, 0], sm[v, 1], sm[v, 2], 1.0)
         inv = 0.0 if kappa[v] <= 0.0 else 0.5 / kappa[v]
-        if scale is not None:
-            inv *= scale[v]
+        if face_scale is not None and asum[v] > 0.0:
+            inv *= wsum[v] / asum[v]
         for k in range(6):
             zeta[v, k] = (zeta[v, k] + mm[v, k]) * inv + residual[v, k]
         z = zeta[v]

@@ -76,7 +76,6 @@ class SimParams:
     dt_safety : Δt as a fraction of the largest energy-stable step (≤ 1).
     reference_edge_length : edge length the relaxation times were tuned at (mesh
         units), or None to use them as given.
-    pass_index : recorded with every crack edge of this pass (multi-pass runs, Fig. 9).
     """
 
     toughness: float = 0.95
@@ -95,7 +94,6 @@ class SimParams:
     round_band: float = 0.5
     dt_safety: float = 0.9
     reference_edge_length: float | None = None
-    pass_index: int = 0
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -156,6 +154,7 @@ class Simulation:
         self.mesh = mesh
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.n_events = 0
+        self.n_passes = 0
         self.n_steps = 0
         self.time = 0.0
         self.stop_reason = "not run"
@@ -178,7 +177,7 @@ class Simulation:
         self.n_steps += n_steps
         self.time += n_steps * dt
 
-    def separation(self, scale: np.ndarray | None = None, threshold: float = -math.inf
+    def separation(self, face_scale: np.ndarray | None = None, threshold: float = -math.inf
                    ) -> tuple[np.ndarray, np.ndarray]:
         """(ζ packed (N, 6), v⁺ (N,)) for the current state (Eq. 3, normalised).
 
@@ -189,21 +188,29 @@ class Simulation:
         zeta = np.empty((m.n_vertices, 6))
         lam = np.empty(m.n_vertices)
         separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices, m.kappa,
-                                      scale, m.residual, zeta, lam, threshold)
+                                      face_scale, m.residual, zeta, lam, threshold)
         return zeta, lam
 
     # -- one pass
     def run(self, params: SimParams, fields: Sequence[StressField] = (),
-            on_event: Callable[[CrackEvent], None] | None = None,
-            separation_scale: np.ndarray | None = None) -> str:
+            on_event: Callable[[CrackEvent], None] | None = None, *,
+            reset_stress: bool = False) -> str:
         """Run one pass of the loop; returns the stop reason (also ``self.stop_reason``).
 
-        ``separation_scale`` (N,) multiplies each node's ζ (curvature weighting, §4.2.3).
+        Passes run one after another on the same cracked mesh (Fig. 9); each gets the next
+        pass index, recorded with its crack edges.  The fields' initial stress is added to
+        the stress left by earlier passes, or replaces it with ``reset_stress``; their
+        stress rates and separation scales replace those of earlier passes.
         """
         m = self.mesh
         t0 = _time.perf_counter()
+        pass_index = self.n_passes
+        self.n_passes += 1
         m.update_geometry()
-        m.rate[:] = 0.0  # the rate of this pass replaces any earlier one
+        if reset_stress:
+            m.stress[:] = 0.0
+        m.rate[:] = 0.0
+        m.separation_scale[:] = 1.0
         for fld in fields:
             s0 = fld.initial_stress(m, self.rng)
             if s0 is not None:
@@ -211,7 +218,15 @@ class Simulation:
             r = fld.stress_rate(m, self.rng)
             if r is not None:
                 m.rate[:] += _checked(r, m.n_faces, type(fld).__name__, "stress_rate")
+            sc = fld.separation_scale(m, self.rng)
+            if sc is not None:
+                sc = np.asarray(sc, dtype=np.float64)
+                if sc.shape != (m.n_faces,) or not np.all(np.isfinite(sc)) or sc.min() < 0:
+                    raise ValueError(f"{type(fld).__name__}.separation_scale: expected "
+                                     f"({m.n_faces},) finite values ≥ 0")
+                m.separation_scale[:] *= sc
         with_rate = bool(np.any(m.rate))
+        scaled = bool(np.any(m.separation_scale != 1.0))
         dt = self._dt0 = self._dt(params.dt_safety)
         self._bound0 = relax.gershgorin_bound(m.faces, m.W, m.fixed, m.n_vertices)
         ratio = 1.0
@@ -230,7 +245,7 @@ class Simulation:
                 return self._stop("max_relax_steps")
             if _time.perf_counter() - t0 > params.time_budget_s:
                 return self._stop("time_budget")
-            zeta, lam = self.separation(_scale_view(separation_scale, m.n_vertices),
+            zeta, lam = self.separation(m.separation_scale if scaled else None,
                                          params.toughness)
             order = self._queue(lam, params)
             if order.size == 0:
@@ -251,7 +266,7 @@ class Simulation:
                 normal = separation.sym3_eigenvector(zeta[v], lam[v])
                 excess = float(lam[v] - params.toughness + params.residual_constant)
                 out = crack_node(m, v, normal, excess, params.alpha, params.policy,
-                                 self.n_events + 1, self.time, params.pass_index)
+                                 self.n_events + 1, self.time, pass_index)
                 if out is None:
                     self._blocked.add(v)
                     continue
@@ -265,7 +280,7 @@ class Simulation:
                 if on_event is not None:
                     on_event(CrackEvent(self.n_events, self.time, v, m.positions[v].copy(),
                                         normal, float(lam[v]), tuple(out.edges),
-                                        params.pass_index))
+                                        pass_index))
             if m.update_geometry():
                 # cracking may stiffen the mesh (clamped slivers): shrink Δt if the
                 # guaranteed bound rose above its value at the start of the pass
@@ -306,17 +321,6 @@ def _checked(a, m: int, who: str, what: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{who}.{what}: expected finite stresses, found NaN or inf")
     return a
-
-
-def _scale_view(scale: np.ndarray | None, n: int) -> np.ndarray | None:
-    if scale is None:
-        return None
-    # vertices made by cracks after the scale was computed inherit 1.0
-    if scale.shape[0] >= n:
-        return scale
-    out = np.ones(n)
-    out[: scale.shape[0]] = scale
-    return out
 
 
 def simulate(mesh: CrackMesh, params: SimParams = SimParams(),

@@ -192,8 +192,8 @@ def test_multiple_passes_record_pass_index():
     pos, faces = primitives.plane(16, rng=5)
     mesh = CrackMesh(pos, faces)
     sim = Simulation(mesh, seed=5)
-    sim.run(SimParams(max_events=10, pass_index=0), MUD)
-    sim.run(SimParams(max_events=10, pass_index=1), MUD)
+    sim.run(SimParams(max_events=10), MUD)
+    sim.run(SimParams(max_events=10), MUD)
     res = sim.result()
     assert set(res.crack_pass.tolist()) == {0, 1}
     assert np.all(np.diff(res.crack_event[np.argsort(res.crack_event, kind="stable")]) >= 0)

@@ -22,12 +22,19 @@ class StressField:
     * :meth:`stress_rate` is added every relaxation step, scaled by the step Δt, i.e.
       it is a stress per unit simulated time (§3.1 step 3(b)(ii), e.g. glaze tension).
       It is evaluated once per pass; faces created by cracks inherit their parent's rate.
+    * :meth:`separation_scale` returns a per-face multiplier (M,) of the separation
+      tensor (§4.2.3, e.g. a curvature measure); a node uses the area-weighted mean of
+      its faces' values.  Scales of several fields multiply.  Faces created by cracks
+      inherit their parent's value.
     """
 
     def initial_stress(self, mesh: "CrackMesh", rng: np.random.Generator) -> np.ndarray | None:
         return None
 
     def stress_rate(self, mesh: "CrackMesh", rng: np.random.Generator) -> np.ndarray | None:
+        return None
+
+    def separation_scale(self, mesh: "CrackMesh", rng: np.random.Generator) -> np.ndarray | None:
         return None
 
 

@@ -1,0 +1,120 @@
+"""Finishing cracks after the simulation (Iben & O'Brien 2009, §5).
+
+"After stopping the simulation, we finish cracks by setting the separation tensor of the
+crack tip's vertex to its residual tensor […] We then crack the mesh as before,
+including the relaxation step."  Tips are the vertices the loop tracked plus those of
+the second kind, found by the paper's test: two crack boundary edges with more than 270°
+of material between them (where two cracks met during growth).
+
+Each round cracks every tip whose one-ring no earlier tip of the round touched, one way,
+along the plane of its residual's eigenvector (or, for a tip without a residual, along
+the bisector of its material angle: the direction the crack was heading), hands the same
+residual to the new tip, and relaxes ``relax_time_per_event`` per crack so the
+accumulated displacement (Eq. 15) includes the finishing cracks.  A tip is done when its
+crack reaches another crack or a boundary, or when no admissible direction exists.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .crack import crack_node
+from .mesh import CrackMesh
+from .separation import sym3_eigenvector, sym3_max_eigenvalue
+from .simulate import SimParams, Simulation
+
+TIP_ANGLE_DEG = 270.0  #: §5: a reflex angle above this between crack edges is a tip
+
+
+def material_angle(mesh: CrackMesh, v: int) -> float:
+    """Sum of the corner angles of v's faces (degrees): 360 inside, 180 on a straight edge."""
+    total = 0.0
+    P = mesh.positions
+    for f in mesh.vf[v]:
+        fv = mesh.faces[f].tolist()
+        k = fv.index(v)
+        a, b = P[fv[(k + 1) % 3]] - P[v], P[fv[(k + 2) % 3]] - P[v]
+        c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
+        total += math.degrees(math.acos(max(-1.0, min(1.0, c))))
+    return total
+
+
+def find_tips(mesh: CrackMesh) -> list[int]:
+    """Tracked tips plus vertices whose two boundary edges are crack edges enclosing more
+    than 270° of material (§5), in increasing vertex order."""
+    found = set(mesh.tips)
+    for v in np.nonzero(mesh.flags & 4)[0].tolist():  # CRACK vertices only
+        if v in found:
+            continue
+        bn = mesh.boundary_neighbours(v)
+        if len(bn) == 2 and all(mesh.is_crack_edge(v, z) for z in bn) \
+                and material_angle(mesh, v) > TIP_ANGLE_DEG:
+            found.add(v)
+    return sorted(found)
+
+
+def _heading_normal(mesh: CrackMesh, v: int) -> np.ndarray | None:
+    """Plane normal that continues the crack at tip v along its material bisector."""
+    bn = mesh.boundary_neighbours(v)
+    if len(bn) != 2:
+        return None
+    P = mesh.positions
+    d = [(P[z] - P[v]) / np.linalg.norm(P[z] - P[v]) for z in bn]
+    back = d[0] + d[1]  # points into the opening (toward the crack)
+    if np.linalg.norm(back) < 1e-9:  # a straight slit's tip: both edges coincide
+        back = d[0]
+    heading = -back / np.linalg.norm(back)
+    nv = mesh.normals()[mesh.vf[v]].sum(axis=0)
+    n = np.cross(nv, heading)
+    ln = np.linalg.norm(n)
+    return None if ln < 1e-12 else n / ln
+
+
+def finish_cracks(sim: Simulation, params: SimParams, max_events: int | None = None) -> int:
+    """Propagate every crack tip until it ends on a crack or a boundary (§5).
+
+    Parameters
+    ----------
+    sim : the simulation after its passes (its mesh is cracked further in place).
+    params : θ₁, θ₂, area limit and ``relax_time_per_event`` are used.
+    max_events : safety limit on finishing events (default: the number of faces).
+
+    Returns the number of finishing events.
+    """
+    m = sim.mesh
+    limit = m.n_faces if max_events is None else max_events
+    pass_index = max(sim.n_passes - 1, 0)
+    events = 0
+    dead: set[int] = set()
+    dt = sim._dt(params.dt_safety)
+    sim._steps_left = params.max_relax_steps
+    while events < limit:
+        tips = [v for v in find_tips(m) if v not in dead]
+        if not tips:
+            break
+        done = 0
+        for v in tips:
+            if events >= limit:
+                break
+            if any(f in m.dirty_faces for f in m.vf[v]):
+                continue  # a neighbour cracked this round: retry next round
+            res = m.residual[v].copy()
+            lam = sym3_max_eigenvalue(res)
+            normal = sym3_eigenvector(res, lam) if lam > 0 else _heading_normal(m, v)
+            out = None if normal is None else crack_node(
+                m, v, normal, 0.0, 0.0, params.policy, sim.n_events + 1, sim.time, pass_index)
+            if out is None:
+                dead.add(v)
+                continue
+            for w in out.new_tips:  # continue in the last known direction
+                m._residual[w] = res
+            sim.n_events += 1
+            events += 1
+            done += 1
+        if done == 0 and all(v in dead for v in tips):
+            break
+        m.update_geometry()
+        sim._relax_for(params.relax_time_per_event * max(done, 1), dt, False)
+    return events
