@@ -73,3 +73,37 @@ def icosphere(subdivisions: int = 3, radius: float = 1.0) -> tuple[np.ndarray, n
             nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
         f = np.array(nf, np.int64)
     return radius * np.array(verts), f
+
+
+def cylinder(around: int = 48, up: int = 32, radius: float = 0.3, height: float = 1.0,
+             jitter: float = 0.2, rng: np.random.Generator | int | None = 0
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """An open tube around the z axis from z = 0 to ``height`` (a cup wall without base).
+
+    ``2·around·up`` triangles, outward normals; rows of vertices are jittered along the
+    surface by up to ``jitter`` × the cell size (the rims stay straight) and each quad's
+    diagonal is random, as in :func:`plane`.
+    """
+    if around < 3 or up < 1:
+        raise ValueError(f"cylinder: expected around ≥ 3 and up ≥ 1, got {around}, {up}")
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    i, j = np.meshgrid(np.arange(around), np.arange(up + 1), indexing="ij")
+    theta = (i + 0.0) * 2 * np.pi / around
+    z = j * (height / up)
+    if jitter > 0:
+        theta = theta + rng.uniform(-jitter, jitter, theta.shape) * 2 * np.pi / around
+        inner = (j > 0) & (j < up)
+        z = z + inner * rng.uniform(-jitter, jitter, z.shape) * height / up
+    pos = np.column_stack([radius * np.cos(theta).ravel(), radius * np.sin(theta).ravel(),
+                           z.ravel()])
+    idx = lambda a, b: (a % around) * (up + 1) + b  # noqa: E731
+    a, b = np.meshgrid(np.arange(around), np.arange(up), indexing="ij")
+    a, b = a.ravel(), b.ravel()
+    v00, v10, v01, v11 = idx(a, b), idx(a + 1, b), idx(a, b + 1), idx(a + 1, b + 1)
+    flip = rng.random(a.size) < 0.5 if jitter > 0 else np.zeros(a.size, bool)
+    t1 = np.where(flip[:, None], np.column_stack([v00, v10, v01]), np.column_stack([v00, v10, v11]))
+    t2 = np.where(flip[:, None], np.column_stack([v10, v11, v01]), np.column_stack([v00, v11, v01]))
+    faces = np.empty((2 * a.size, 3), np.int64)
+    faces[0::2] = t1
+    faces[1::2] = t2
+    return pos, faces
