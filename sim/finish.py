@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .crack import crack_node
-from .mesh import CrackMesh
+from .mesh import CRACK, CrackMesh
 from .separation import sym3_eigenvector, sym3_max_eigenvalue
 from .simulate import SimParams, Simulation
 
@@ -41,17 +41,20 @@ def material_angle(mesh: CrackMesh, v: int) -> float:
     return total
 
 
-def find_tips(mesh: CrackMesh) -> list[int]:
-    """Tracked tips plus vertices whose two boundary edges are crack edges enclosing more
-    than 270° of material (§5), in increasing vertex order."""
+def is_corner_tip(mesh: CrackMesh, v: int) -> bool:
+    """§5's second kind of tip: two crack boundary edges with > 270° of material between."""
+    bn = mesh.boundary_neighbours(v)
+    return (len(bn) == 2 and all(mesh.is_crack_edge(v, z) for z in bn)
+            and material_angle(mesh, v) > TIP_ANGLE_DEG)
+
+
+def find_tips(mesh: CrackMesh, candidates=None) -> list[int]:
+    """Tracked tips plus corner tips (:func:`is_corner_tip`) among ``candidates`` (all
+    crack vertices by default), in increasing vertex order."""
     found = set(mesh.tips)
-    for v in np.nonzero(mesh.flags & 4)[0].tolist():  # CRACK vertices only
-        if v in found:
-            continue
-        bn = mesh.boundary_neighbours(v)
-        if len(bn) == 2 and all(mesh.is_crack_edge(v, z) for z in bn) \
-                and material_angle(mesh, v) > TIP_ANGLE_DEG:
-            found.add(v)
+    if candidates is None:
+        candidates = np.nonzero(mesh.flags & CRACK)[0].tolist()
+    found.update(v for v in candidates if v not in found and is_corner_tip(mesh, v))
     return sorted(found)
 
 
@@ -90,11 +93,13 @@ def finish_cracks(sim: Simulation, params: SimParams, max_events: int | None = N
     dead: set[int] = set()
     dt = sim._dt(params.dt_safety)
     sim._steps_left = params.max_relax_steps
+    tips = find_tips(m)  # a full scan once; afterwards only where cracks changed the mesh
     while events < limit:
-        tips = [v for v in find_tips(m) if v not in dead]
+        tips = [v for v in tips if v not in dead]
         if not tips:
             break
         done = 0
+        changed: set[int] = set()
         for v in tips:
             if events >= limit:
                 break
@@ -110,11 +115,14 @@ def finish_cracks(sim: Simulation, params: SimParams, max_events: int | None = N
                 continue
             for w in out.new_tips:  # continue in the last known direction
                 m._residual[w] = res
+            changed.update(int(u) for f in m.dirty_faces for u in m.faces[f])
             sim.n_events += 1
             events += 1
             done += 1
         if done == 0 and all(v in dead for v in tips):
             break
+        crackv = [u for u in changed if m.flags[u] & CRACK]
+        tips = find_tips(m, crackv + [v for v in tips if v not in m.tips])
         m.update_geometry()
         sim._relax_for(params.relax_time_per_event * max(done, 1), dt, False)
     return events

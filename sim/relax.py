@@ -22,7 +22,8 @@ element strains.  Then ``g = −Cᵀ A σ`` and one step is ``σ ← σ − Δt 
 elastic energy ``Σ A |σ|²`` never increases when ``Δt ≤ 2 / λ_max(K)`` with the
 stiffness ``K = Cᵀ A C``.  Each entry of ``K`` scales as ``A |G|² ∼ h² / h² = 1``: the
 stable step is *independent of element size and of mesh scale*; only element shape
-enters (β conditioning bounds it for slivers).  :func:`stable_dt` returns a guaranteed
+enters (β conditioning bounds it for slivers): on jittered meshes λ_max grows where badly
+shaped elements cluster, so Δt of a finer jittered mesh can be ~2× smaller.  :func:`stable_dt` returns a guaranteed
 bound from Gershgorin's theorem.
 
 Relaxation time and resolution.  Because the step is dimensionless, one step spreads

@@ -24,8 +24,11 @@ own response to unit isotropic tension, ``κ_n = λ_max(T_n)`` with
 which depends on geometry only (:func:`fan_response`, cached per node and updated where
 cracks change the mesh).  Then τ is in stress units and means what it says: under
 uniform isotropic tension ``c`` every interior node has ``v⁺ = c`` exactly, on any mesh
-and at any resolution, and a node on a straight free boundary has ``v⁺ ≈ c`` too (with
-``n̂⁺`` along the boundary: cracks meet free boundaries at right angles).  The optional
+and at any resolution; a node on a straight free boundary gets ``v⁺`` ≈ 0.8–0.9 c (0.8 c
+on a regular grid) with ``n̂⁺`` close to the boundary (cracks meet free boundaries at
+right angles).  Note that Eq. 3 also gives a compressed free edge ``v⁺ ≈ c/3`` with
+``n̂⁺`` along its normal: with τ below ~0.4 × the compression such an edge splits parallel
+to itself (the paper's formula; the presets keep τ well above it).  The optional
 per-face ``face_scale`` multiplies ζ of each node by the area-weighted mean over its faces
 (curvature weighting, §4.2.3), and the per-node
 ``residual`` (Eq. 14, in the same normalised units) is added last.
@@ -69,7 +72,7 @@ def _corner_force(W, f, a, i, t11, t22, t12):
 @nb.njit(cache=True, fastmath=True)
 def separation_tensors(faces, W, stress, n_vertices, kappa, face_scale, residual, zeta, lam,
                        threshold=-np.inf):
-    """ζ (Eq. 3) normalised by ℓ_n, plus residual, and its largest eigenvalue per node.
+    """ζ (Eq. 3) normalised by κ_n, plus residual, and its largest eigenvalue per node.
 
     Parameters
     ----------
@@ -216,7 +219,60 @@ def sym3_max_eigenvalue(z):
         phi = 0.0
     else:
         phi = np.arccos(r) / 3.0
-    return q + 2.0 * p * np.cos(phi)
+    lam = q + 2.0 * p * np.cos(phi)
+    if r < REFINE_R:
+        lam = _rayleigh_refine(z, lam)
+    return lam
+
+
+# Near a repeated largest eigenvalue (r → −1) arccos loses half the digits (~1e-8
+# relative); below this r the estimate is refined by the Rayleigh quotient of its
+# eigenvector, which is accurate to rounding (quadratic in the vector's error).
+REFINE_R = -0.9
+
+
+@nb.njit(cache=True)
+def _rayleigh_refine(z, lam):
+    """Rayleigh quotient vᵀ Z v of the eigenvector estimate for ``lam`` (no allocation)."""
+    a, b, c, d, e, f = z[0] - lam, z[1] - lam, z[2] - lam, z[3], z[4], z[5]
+    # rows of Z − λI: (a d f), (d b e), (f e c); the eigenvector is their largest cross product
+    x0, y0, w0 = d * e - f * b, f * d - a * e, a * b - d * d  # r0 × r1
+    x1, y1, w1 = d * c - f * e, f * f - a * c, a * e - d * f  # r0 × r2
+    x2, y2, w2 = b * c - e * e, e * f - d * c, d * e - b * f  # r1 × r2
+    n0 = x0 * x0 + y0 * y0 + w0 * w0
+    n1 = x1 * x1 + y1 * y1 + w1 * w1
+    n2 = x2 * x2 + y2 * y2 + w2 * w2
+    if n0 >= n1 and n0 >= n2:
+        x, y, w, n = x0, y0, w0, n0
+    elif n1 >= n2:
+        x, y, w, n = x1, y1, w1, n1
+    else:
+        x, y, w, n = x2, y2, w2, n2
+    if n == 0.0 or not n > 1e-24 * (a * a + b * b + c * c + d * d + e * e + f * f) ** 2:
+        # (numerically) repeated: any vector orthogonal to the dominant row is in the
+        # top eigenspace
+        ra = a * a + d * d + f * f
+        rb = d * d + b * b + e * e
+        rc = f * f + e * e + c * c
+        if ra >= rb and ra >= rc:
+            u0, u1, u2 = a, d, f
+        elif rb >= rc:
+            u0, u1, u2 = d, b, e
+        else:
+            u0, u1, u2 = f, e, c
+        if u0 == 0.0 and u1 == 0.0 and u2 == 0.0:
+            return lam
+        if abs(u0) <= abs(u1) and abs(u0) <= abs(u2):  # cross with the least-aligned axis
+            x, y, w = 0.0, -u2, u1
+        elif abs(u1) <= abs(u2):
+            x, y, w = u2, 0.0, -u0
+        else:
+            x, y, w = -u1, u0, 0.0
+        n = x * x + y * y + w * w
+    zx = z[0] * x + z[3] * y + z[5] * w
+    zy = z[3] * x + z[1] * y + z[4] * w
+    zw = z[5] * x + z[4] * y + z[2] * w
+    return (x * zx + y * zy + w * zw) / n
 
 
 @nb.njit(cache=True)

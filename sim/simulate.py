@@ -185,6 +185,9 @@ class Simulation:
         :func:`sim.separation.separation_tensors`).
         """
         m = self.mesh
+        if face_scale is not None and np.shape(face_scale) != (m.n_faces,):
+            raise ValueError(f"face_scale: expected shape ({m.n_faces},), "
+                             f"got {np.shape(face_scale)}")
         zeta = np.empty((m.n_vertices, 6))
         lam = np.empty(m.n_vertices)
         separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices, m.kappa,

@@ -197,3 +197,39 @@ def test_update_elements_clamps_only_masked_faces():
     assert_allclose(F[0], pos[faces[0]].T @ G[0], atol=1e-12)
     assert_allclose(F[1], E[1], atol=1e-12)
     assert_allclose(W[:, 12], geometry.triangle_areas(pos, faces), rtol=1e-12)
+
+
+@settings(**SETTINGS)
+@given(triangle, st.floats(0.0, 2 * np.pi), st.booleans())
+def test_inherited_frame_is_equivalent(p, theta, flip_normal):
+    """sim.geometry design note (§3.3 frame choice): any orthonormal in-plane frame gives
+    the same physics, so faces made by splits keep their parent's frame.  Recomputing G
+    with a frame E' = E Q (Q an in-plane rotation, or a reflection that flips e1×e2) via
+    update_elements(init_frame=False) gives G' = G Q, F' = E' (Eq. 7), the same area, and
+    Eq. 1 forces unchanged when the stress is expressed in the new frame (σ' = Qᵀ σ Q)."""
+    assume(_quality(p) > 0.05)
+    faces = np.array([[0, 1, 2]])
+    E = np.zeros((1, 3, 2))
+    W = np.zeros((1, geometry.W_COLS))
+    idx = np.zeros(1, np.int64)
+    no_clamp = np.zeros(1, bool)
+    geometry.update_elements(p, faces, idx, E, W, no_clamp, 0.0, True)
+    G = W[0, :6].reshape(3, 2).copy()
+    c, s = np.cos(theta), np.sin(theta)
+    Q = np.array([[c, -s], [s, c]])
+    if flip_normal:
+        Q = Q @ np.diag([1.0, -1.0])
+    E2 = (E[0] @ Q)[None].copy()
+    W2 = np.zeros_like(W)
+    geometry.update_elements(p, faces, idx, E2, W2, no_clamp, 0.0, False)
+    assert_array_equal(E2[0], E[0] @ Q)  # frame kept, not recomputed
+    G2 = W2[0, :6].reshape(3, 2)
+    F2 = W2[0, 6:12].reshape(3, 2)
+    L = np.max(np.abs(p - p.mean(0)))
+    assert_allclose(G2 * L, G @ Q * L, atol=1e-9)
+    assert_allclose(F2, E2[0], atol=1e-9)
+    assert_allclose(W2[0, 12], W[0, 12], rtol=1e-12)
+    sig = np.array([[1.3, -0.4], [-0.4, 0.7]])
+    f1 = -W[0, 12] * E[0] @ sig @ G.T
+    f2 = -W2[0, 12] * F2 @ (Q.T @ sig @ Q) @ G2.T
+    assert_allclose(f2, f1, atol=1e-9 * np.abs(f1).max())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
@@ -399,8 +399,9 @@ def test_rate_is_added_per_unit_time():
 @pytest.mark.parametrize("kind", ["plane", "sphere", "fixed"])
 def test_stable_dt_is_stable_dense(kind):
     """§4.1 stability of forward Euler: K = Cᵀ A C (stiffness_apply) is symmetric PSD,
-    Kᵤ = −g(σ = C u) ties it to Eq. 1 and Eq. 9, the power-iteration estimate matches the
-    dense λ_max, λ_max ≤ Gershgorin bound, and stable_dt (safety ½) gives Δt λ_max ≤ 1."""
+    K u = −g(σ = C u) ties it to Eq. 1 and Eq. 9, the power-iteration estimate matches the
+    dense λ_max, λ_max ≤ the Gershgorin bound (which has its documented form), and
+    stable_dt (safety ½) gives ½ < Δt λ_max ≤ 1."""
     if kind == "sphere":
         pos, faces = primitives.icosphere(1)
         fixed = None
@@ -416,7 +417,14 @@ def test_stable_dt_is_stable_dense(kind):
     lam = ev.max()
     est = relax.max_stiffness_eigenvalue(mesh.faces, mesh.W, mesh.fixed, N)
     assert est <= lam * (1 + 1e-9) and est > 0.9 * lam
-    assert relax.gershgorin_bound(mesh.faces, mesh.W, mesh.fixed, N) >= lam * (1 - 1e-12)
+    gb = relax.gershgorin_bound(mesh.faces, mesh.W, mesh.fixed, N)
+    assert gb >= lam * (1 - 1e-12)
+    # the documented bound: max over free n of Σ_f A_f ‖F_f‖²_F ‖G_fn‖ Σ_m ‖G_fm‖
+    gn = np.linalg.norm(mesh.G, axis=2)
+    row = np.zeros(N)
+    per_face = mesh.area * np.sum(mesh.F**2, axis=(1, 2)) * gn.sum(axis=1)
+    np.add.at(row, faces, per_face[:, None] * gn)
+    assert_allclose(gb, row[~mesh.fixed].max(), rtol=1e-12)
     dt = _stable_dt(mesh)
     assert dt * lam <= 1.0 + 1e-9
     assert dt * lam > 0.5  # not needlessly small

@@ -11,7 +11,14 @@ Figures (best of ``--repeat`` runs, after JIT warm-up):
   triangles), default parameters, until it stops by itself;
 * ``mud_19602_events``, ``mud_19602_rounds``, ``mud_19602_relax_steps`` — what that run did;
 * ``events_per_s`` — crack events per second of that run;
-* ``crack_insert_us_per_event`` — time in crack insertion (topology edits) per event.
+* ``crack_insert_us_per_event`` — time in crack insertion (topology edits) per event;
+* per material of the paper, at its figure's triangle count (one run each, after
+  warm-up): ``<material>_<triangles>_s`` and ``<material>_<triangles>_events`` for mud
+  (Fig. 11, finished cracks), mud-jagged (Fig. 12), crackle glaze on a cup fixed at its
+  base (Fig. 5, 1,500 events), glass impact on a pane (Fig. 3), wood grain and wood rings
+  (Figs. 7–8), curvature-weighted cracks on a bumpy sheet (Fig. 15), curvature bias on a
+  tube (Fig. 2) and crackle glass on a sphere (Fig. 1); ``post_19602_ms`` times gap
+  widening, side walls, curling, thin-crack data and cells on the finished mud.
 """
 
 from __future__ import annotations
@@ -25,7 +32,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives  # noqa: E402
+from sim import (CrackMesh, CurvatureBias, CurvatureScale, Directional, Impact,  # noqa: E402
+                 Rings, SimParams, Simulation, UniformShrinkage, finish_cracks, post,
+                 primitives)
 from sim import relax, separation  # noqa: E402
 
 
@@ -101,13 +110,72 @@ def mud(cells: int, repeat: int) -> dict[str, float]:
             "crack_insert_us_per_event": 1e6 * ins / max(ev, 1)}
 
 
+def _bump(cells: int):
+    pos, faces = primitives.plane(cells, rng=1)
+    pos[:, 2] = 0.25 * np.exp(-(pos[:, 0] ** 2 + pos[:, 1] ** 2) / (2 * 0.12**2))
+    return pos, faces
+
+
+def materials(scale: int) -> dict[str, float]:
+    """One run per material at the paper's triangle counts (``scale`` divides cells)."""
+    mud = [UniformShrinkage(1.0, jitter=0.05)]
+    d = lambda n: max(n // scale, 4)  # noqa: E731
+    cases = {
+        # name: (mesh, fields, params, fixed, finish)
+        "mud_finished": (primitives.plane(d(99), rng=1), mud, SimParams(), None, True),
+        "mud_jagged": (primitives.plane(d(99), rng=1), mud, SimParams(alpha=0.5), None, True),
+        "glaze": (primitives.cylinder(d(199), d(100), rng=1),
+                  [UniformShrinkage(0.0, rate=1.0, jitter=0.05)],
+                  SimParams(residual_constant=0.25, max_events=1500 // scale), "base", False),
+        "impact": (primitives.plane(d(49), rng=1), [Impact((0, 0, 0), 0.4)],
+                   SimParams(toughness=1.5), None, False),
+        "wood_grain": (primitives.plane(d(199), rng=1),
+                       [Directional.across_grain((0, 1, 0), (0, 0, 1))],
+                       SimParams(toughness=1.0), None, False),
+        "wood_rings": (primitives.plane(d(199), rng=1), [Rings((0, 0, 0), (0, 0, 1))],
+                       SimParams(toughness=1.0), None, False),
+        "curvature_density": (_bump(d(122)), mud + [CurvatureScale("sum_squares")],
+                              SimParams(toughness=0.9), None, False),
+        "curvature_bias": (primitives.cylinder(d(230), d(230), rng=1),
+                           mud + [CurvatureBias(0.3)], SimParams(), None, False),
+        "crackle_glass": (primitives.icosphere(max(6 - scale // 2, 2)), mud, SimParams(),
+                          None, False),
+    }
+    out: dict[str, float] = {}
+    for name, ((pos, faces), fields, params, fixed, finish) in cases.items():
+        mask = (pos[:, 2] < 1e-9) if fixed == "base" else None
+        sim = Simulation(CrackMesh(pos, faces, fixed=mask), 1)
+        t = time.perf_counter()
+        sim.run(params, fields)
+        if finish:
+            finish_cracks(sim, params)
+        dt = time.perf_counter() - t
+        k = faces.shape[0]
+        out[f"{name}_{k}_s"] = dt
+        out[f"{name}_{k}_events"] = sim.n_events
+        if name == "mud_finished":
+            res = sim.result()
+            t = time.perf_counter()
+            wid = post.widen_to(res, 0.5 * sim.mesh.mean_edge_length)
+            post.side_walls(res, wid, 0.02)
+            post.curl(res, wid)
+            post.thin_crack_data(res)
+            post.cells(res)
+            out[f"post_{k}_ms"] = 1e3 * (time.perf_counter() - t)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-materials", action="store_true", help="skip the per-material runs")
     a = ap.parse_args(argv)
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
     figures = {**kernels(kcells, a.repeat), **mud(mcells, a.repeat)}
+    if not a.no_materials:
+        materials(8)  # warm-up of every field's and post-process's kernels
+        figures.update(materials(8 if a.quick else 1))
     for name, value in figures.items():
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
     return 0
