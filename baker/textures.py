@@ -86,7 +86,8 @@ def padding_for(resolution) -> int:
     return math.ceil(max(PADDING_AT_2048 * r / 2048.0, MIN_PADDING))
 
 
-def dilate(values, coverage, padding_px: float, *, fill_all: bool = False) -> np.ndarray:
+def dilate(values, coverage, padding_px: float, *, fill_all: bool = False,
+           background=None) -> np.ndarray:
     """Edge padding: give empty texels near islands the value of their nearest covered texel.
 
     Parameters
@@ -101,6 +102,8 @@ def dilate(values, coverage, padding_px: float, *, fill_all: bool = False) -> np
         nearest covered texel is ≤ ``padding_px`` (see :func:`padding_for`).
     fill_all : bool, optional
         Fill every empty texel, however far (a whole-image Voronoi fill).
+    background : scalar or (C,) array_like, optional
+        Value for the empty texels beyond the padding (default: left as they are).
 
     Returns
     -------
@@ -128,6 +131,8 @@ def dilate(values, coverage, padding_px: float, *, fill_all: bool = False) -> np
     dist, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
     fill = empty if fill_all else empty & (dist <= padding_px)
     out[fill] = values[iy[fill], ix[fill]]
+    if background is not None and not fill_all:
+        out[empty & ~fill] = background
     return out
 
 

@@ -9,8 +9,9 @@ of material between them (where two cracks met during growth).
 Each round cracks every tip whose one-ring no earlier tip of the round touched, one way,
 along the plane of its residual's eigenvector (or, for a tip without a residual, along
 the bisector of its material angle: the direction the crack was heading), hands the same
-residual to the new tip, and relaxes ``relax_time_per_event`` per crack so the
-accumulated displacement (Eq. 15) includes the finishing cracks.  A tip is done when its
+residual to the new tip, and relaxes ``relax_time_per_event`` per round (all tips advance
+one edge at once, like one event) so the accumulated displacement (Eq. 15) includes the
+finishing cracks.  A tip is done when its
 crack reaches another crack or a boundary, or when no admissible direction exists.
 """
 
@@ -115,14 +116,16 @@ def finish_cracks(sim: Simulation, params: SimParams, max_events: int | None = N
                 continue
             for w in out.new_tips:  # continue in the last known direction
                 m._residual[w] = res
-            changed.update(int(u) for f in m.dirty_faces for u in m.faces[f])
             sim.n_events += 1
             events += 1
             done += 1
         if done == 0 and all(v in dead for v in tips):
             break
+        if m.dirty_faces:
+            changed = np.unique(m.faces[np.fromiter(m.dirty_faces, np.int64)]).tolist()
         crackv = [u for u in changed if m.flags[u] & CRACK]
         tips = find_tips(m, crackv + [v for v in tips if v not in m.tips])
         m.update_geometry()
-        sim._relax_for(params.relax_time_per_event * max(done, 1), dt, False)
+        # every tip advanced one edge at once: one event's relaxation per round
+        sim._relax_for(params.relax_time_per_event, dt, False)
     return events

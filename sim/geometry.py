@@ -22,7 +22,10 @@ Design choices (the paper leaves them open):
   scales.  Clamping ``G = U S Vᵀ`` keeps ``U``, whose columns are orthogonal to
   (1, 1, 1), so ``Σ_j G_j = 0`` still holds and element forces still sum to zero.
   The threshold is ``beta_clamp_factor`` × the mean singular value of the input
-  triangles' ``G``; only elements created by cracking are clamped, as in the paper.
+  triangles' ``G``.  Elements created by cracking are clamped, as in the paper; with
+  ``CrackMesh(condition_input=True)`` (the baker's choice) input slivers above the
+  threshold are too: a simplified-then-refined mesh has some, and one sliver would
+  otherwise set a tiny stable Δt for the whole mesh.
 """
 
 from __future__ import annotations

@@ -128,11 +128,13 @@ class CrackMesh:
     fixed : (N,) array_like of bool, optional — fixed-boundary vertices (§4.1).
     beta_clamp_factor : float — β conditioning threshold as a multiple of the mean
         singular value of the input faces' β (§4.3).
+    condition_input : bool — also condition input faces above the threshold (slivers of
+        a simplified mesh); the paper conditions only faces made by cracking (default).
     """
 
     def __init__(self, positions, faces, *, face_param=None, corner_bary=None,
                  param_positions=None, param_faces=None, fixed=None,
-                 beta_clamp_factor: float = 3.0):
+                 beta_clamp_factor: float = 3.0, condition_input: bool = False):
         pos = np.ascontiguousarray(positions, dtype=np.float64)
         fcs = np.ascontiguousarray(faces, dtype=np.int64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 3:
@@ -188,7 +190,8 @@ class CrackMesh:
         self._sepscale = np.ones(M)  # per-face multiplier of ζ (§4.2.3), inherited
         self._param = fp.copy()
         self._bary = cb.copy()
-        self._cracked = np.zeros(M, bool)  # made or changed by cracking → β clamped
+        self._cracked = np.zeros(M, bool)  # made or changed by cracking
+        self._clamped = np.zeros(M, bool)  # β conditioned (§4.3): cracked faces, input slivers
         self.n_faces = M
         self.n_input_faces = M
         # -- topology
@@ -224,7 +227,16 @@ class CrackMesh:
         self._normal[:M] = np.cross(self._E[:M, :, 0], self._E[:M, :, 1])
         self.mean_input_area = float(self.area.mean())
         self.mean_edge_length = geometry.mean_edge_length(pos, fcs)
-        self.beta_clamp = float(beta_clamp_factor * geometry.singular_values(self.G).mean())
+        sv = geometry.singular_values(self.G)
+        self.beta_clamp = float(beta_clamp_factor * sv.mean())
+        # The paper conditions only faces made by cracking.  With condition_input, input
+        # slivers are conditioned too: a simplified mesh has some (refining keeps their
+        # angles), and one sliver would otherwise set a tiny stable Δt for the whole mesh.
+        slivers = np.nonzero(sv[:, 0] > self.beta_clamp)[0] if condition_input else []
+        if len(slivers):
+            self._clamped[slivers] = True
+            geometry.update_elements(self._pos, self._faces, slivers.astype(np.int64), self._E,
+                                     self._W, self._clamped, self.beta_clamp, False)
         ptr, inc = separation.incident_csr(self.faces, N)
         separation.fan_response(self.faces, self.W, np.arange(N, dtype=np.int64), ptr, inc,
                                 self._kappa)
@@ -398,7 +410,7 @@ class CrackMesh:
     def _new_face_like(self, f: int) -> int:
         g = self.n_faces
         for name in ("_faces", "_E", "_normal", "_W", "_stress", "_rate", "_sepscale", "_param",
-                     "_bary", "_cracked"):
+                     "_bary", "_cracked", "_clamped"):
             setattr(self, name, _grow(getattr(self, name), g + 1))
         # A child inherits its parent's frame, stress, rate and parameter face.
         self._E[g] = self._E[f]
@@ -487,8 +499,8 @@ class CrackMesh:
         self._bary[f, (k + 1) % 3] = by
         self._faces[g] = (y, uk1, w)
         self._bary[g] = (by, bary[(k + 1) % 3], bary[(k + 2) % 3])
-        self._cracked[f] = True
-        self._cracked[g] = True
+        self._cracked[f] = self._cracked[g] = True
+        self._clamped[f] = self._clamped[g] = True
         self._dirty.add(f)
         self._dirty.add(g)
         # vertex → faces
@@ -566,7 +578,7 @@ class CrackMesh:
             return 0
         idx = np.fromiter(sorted(self._dirty), dtype=np.int64)
         self._dirty.clear()
-        geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._cracked,
+        geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._clamped,
                                  self.beta_clamp, False)
         verts = np.unique(self._faces[idx])
         lists = [self.vf[v] for v in verts.tolist()]

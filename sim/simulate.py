@@ -277,13 +277,13 @@ class Simulation:
                 picked_pos = np.vstack([picked_pos, m.positions[v]])
                 self.n_events += 1
                 events += 1
-                if self._blocked:  # a crack changed the fans around it: let them retry
-                    self._blocked.difference_update(
-                        int(u) for f in m.dirty_faces for u in m.faces[f])
                 if on_event is not None:
                     on_event(CrackEvent(self.n_events, self.time, v, m.positions[v].copy(),
                                         normal, float(lam[v]), tuple(out.edges),
                                         pass_index))
+            if self._blocked and m.dirty_faces:  # cracks changed these fans: let them retry
+                touched = m.faces[np.fromiter(m.dirty_faces, np.int64)]
+                self._blocked.difference_update(np.unique(touched).tolist())
             if m.update_geometry():
                 # cracking may stiffen the mesh (clamped slivers): shrink Δt if the
                 # guaranteed bound rose above its value at the start of the pass

@@ -1,0 +1,64 @@
+"""Benchmark of the baking pipeline; prints one ``name: value`` line per figure.
+
+    python tools/bench_bake.py            # 20k simulated triangles, 2048² maps
+    python tools/bench_bake.py --quick    # tiny sizes (smoke test)
+
+The input is a procedural bumpy sphere (5,120 triangles) simplified to a 2,000-face
+output mesh L, unwrapped with xatlas, refined to ~20k simulation triangles, cracked with
+uniform-shrinkage mud (finished cracks, gaps, walls) and baked at 2048² with 2×
+supersampling.  Figures: ``unwrap_s``, ``refine_s``, ``simulate_s``, ``post_s``,
+``rasterize_s`` (all maps in one pass), ``pad_s``, ``write_<map>_s``, ``write_s``,
+``total_s``, plus ``sim_triangles`` and ``crack_events``; the renderer is printed as
+``renderer`` (llvmpipe here).  One warm-up bake at a tiny size first (JIT, GL context).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from baker import raster  # noqa: E402
+from baker.bake import BakeSettings, bake  # noqa: E402
+from baker.load import load_mesh_arrays  # noqa: E402
+from sim import SimParams, UniformShrinkage, primitives  # noqa: E402
+
+
+def bumpy_sphere():
+    pos, faces = primitives.icosphere(4)
+    pos = pos * (1 + 0.05 * np.sin(5 * pos[:, :1]) * np.cos(4 * pos[:, 1:2]))
+    return load_mesh_arrays(pos, faces, name="bench")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    passes = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
+    mesh = bumpy_sphere()
+    with tempfile.TemporaryDirectory() as tmp:
+        bake(mesh, Path(tmp) / "warm", passes=passes, seed=1,
+             settings=BakeSettings(resolution=64, sim_triangles=2000, output_faces=500))
+        s = BakeSettings(resolution=256 if a.quick else 2048,
+                         sim_triangles=3000 if a.quick else 20000,
+                         output_faces=500 if a.quick else 2000)
+        t = time.perf_counter()
+        res = bake(mesh, Path(tmp) / "out", passes=passes, settings=s, seed=1)
+        total = time.perf_counter() - t
+    print(f"renderer: {raster.renderer_info()}")
+    for k, v in res.timings.items():
+        print(f"{k}_s: {v:.3f}")
+    print(f"total_s: {total:.3f}")
+    print(f"sim_triangles: {res.sim.faces.shape[0]}")
+    print(f"crack_events: {res.sim.n_events}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
