@@ -79,7 +79,7 @@ def test_uncracked_flat_mesh_has_flat_normal_and_zero_depth():
     np.testing.assert_allclose(ras.values[inside][:, maps.CH_MASK], 0.0, atol=1e-7)
 
 
-def _bake_shape(tmp_path_factory, kind: str):
+def _bake_shape(tmp_path_factory, kind: str, **overrides):
     egl_or_skip()
     if kind == "cube":
         import trimesh
@@ -91,8 +91,14 @@ def _bake_shape(tmp_path_factory, kind: str):
         pos = pos * (1 + 0.01 * np.sin(7 * pos[:, :1] + 3 * pos[:, 1:2]))  # break symmetry
     m = load_mesh_arrays(pos, faces, name=kind)
     out = tmp_path_factory.mktemp(kind)
-    s = BakeSettings(resolution=256, supersample=2, sim_triangles=6000, output_faces=None)
+    s = BakeSettings(resolution=256, supersample=2, sim_triangles=6000, output_faces=None,
+                     **overrides)
     return bake(m, out, passes=MUD, settings=s, seed=3), s
+
+
+@pytest.fixture(scope="module")
+def cube_lines_bake(tmp_path_factory):
+    return _bake_shape(tmp_path_factory, "cube", mask_mode="lines", line_width_px=1.5)
 
 
 @pytest.fixture(scope="module")
@@ -236,3 +242,52 @@ def test_missing_egl_is_a_clear_error(monkeypatch, tmp_path):
     with pytest.raises(raster.EGLUnavailable, match="libegl1"):
         bake(m, tmp_path, passes=MUD,
              settings=BakeSettings(resolution=32, sim_triangles=200, output_faces=None))
+
+
+def test_crack_crossing_a_seam_continues_in_both_charts(cube_lines_bake):
+    """A crack that crosses a UV seam is baked on both sides: at every S vertex a crack
+    passes through that has UVs in several charts, the mask is set at each of them.
+    (Thin-line mode, so that every crack shows however little it opened; in gap mode
+    cracks born late open less than a texel, as in the paper's widening.)"""
+    result, s = cube_lines_bake
+    res, L = result.sim, result.L
+    mask = read_image(result.files["crack_mask"])[0][..., 0]
+    uv = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
+    # crack vertices the crack passes through (two or more crack edges: not a tip)
+    degree = np.bincount(res.crack_roots.ravel(), minlength=len(res.positions))
+    crack = ((res.vertex_flags & 4) != 0) & (degree[res.vertex_root] >= 2)
+    on_seam = []
+    for f, tri in enumerate(res.faces.tolist()):
+        for k, v in enumerate(tri):
+            if crack[v]:
+                on_seam.append((res.vertex_root[v], tuple(np.round(uv[f, k], 6)), f, k))
+    by_root: dict[int, set] = {}
+    for r, key, f, k in on_seam:
+        by_root.setdefault(int(r), {})[key] = (f, k)
+    crossing = [d for d in by_root.values() if len(d) >= 2]  # one point, several UVs
+    assert len(crossing) >= 5, "expected cracks crossing the cube's seams"
+    vals = []
+    for d in crossing:
+        for f, k in d.values():  # one texel into the chart, toward the S face's centre
+            c = uv[f].mean(axis=0)
+            p = uv[f, k] + (c - uv[f, k]) / max(np.linalg.norm(c - uv[f, k]) * s.resolution, 1.0)
+            vals.append(max(sample(mask, np.array([uv[f, k]]))[0], sample(mask, p[None])[0]))
+    assert np.mean(np.array(vals) > 0.3) > 0.9
+
+
+def test_keep_uvs_bakes_into_the_inputs_own_atlas(tmp_path):
+    """An artist's mesh with UVs kept as L: the output mesh's UVs are the input's."""
+    egl_or_skip()
+    fuze = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "fuze.obj"
+    if not fuze.exists():
+        pytest.skip("../shared/meshes is absent (a fresh clone has no shared folder)")
+    from baker.load import load_mesh
+
+    mesh = load_mesh(fuze)
+    s = BakeSettings(resolution=128, supersample=1, sim_triangles=4000, keep_uvs=True)
+    r = bake(mesh, tmp_path, passes=MUD, settings=s, seed=2)
+    np.testing.assert_array_equal(r.L.uv, mesh.uv)
+    np.testing.assert_array_equal(r.L.atlas_faces, mesh.faces)
+    cov_in = r.coverage > 0.5
+    assert cov_in.mean() > 0.1
+    assert read_image(r.files["crack_mask"])[0][..., 0][cov_in].max() > 0.5
