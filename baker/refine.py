@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .meshcheck import checked_mesh
+
 MAX_FACES = 5_000_000  #: refuse refinements larger than this (target_edge too small?)
 AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: refused (lift: skipped)
 LIFT_CHUNK = 16384  #: lift: query points per batch (bounds the candidate-pair memory)
@@ -87,20 +89,7 @@ def refine(L_positions, L_faces, target_edge: float, *, max_faces: int = MAX_FAC
     least one), and the two-way split of every face on them.  About 2–3 passes per
     halving of the edge length.
     """
-    pos = np.ascontiguousarray(L_positions, dtype=np.float64)
-    fcs = np.asarray(L_faces)
-    if pos.ndim != 2 or pos.shape[1] != 3:
-        raise ValueError(f"L_positions: expected an (N, 3) float array, got shape {pos.shape}")
-    if fcs.ndim != 2 or fcs.shape[1] != 3 or fcs.shape[0] == 0:
-        raise ValueError(f"L_faces: expected an (M, 3) int array with M ≥ 1, got {fcs.shape}")
-    if not np.issubdtype(fcs.dtype, np.integer):
-        raise ValueError(f"L_faces: expected integer vertex indices, got dtype {fcs.dtype}")
-    fcs = fcs.astype(np.int64)
-    if fcs.min() < 0 or fcs.max() >= pos.shape[0]:
-        raise ValueError(f"L_faces: expected indices in [0, {pos.shape[0]}), "
-                         f"got [{fcs.min()}, {fcs.max()}]")
-    if not np.all(np.isfinite(pos)):
-        raise ValueError("L_positions: expected finite coordinates, found NaN or inf")
+    pos, fcs = checked_mesh(L_positions, L_faces, "L_positions", "L_faces")
     h = float(target_edge)
     if not (h > 0 and np.isfinite(h)):
         raise ValueError(f"target_edge: expected a positive length, got {target_edge!r}")

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from .meshcheck import checked_mesh
+
 AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate (CrackMesh rejects them)
 AGGRESSIVENESS = 7.0  #: fast-simplification's default ``agg``: quality over speed
 
@@ -40,20 +42,7 @@ def simplify(positions, faces, *, target_faces: int | None = None, ratio: float 
     Fast-Quadric-Mesh-Simplification).  The output is deterministic: the same input
     gives bit-identical arrays.
     """
-    pos = np.ascontiguousarray(positions, dtype=np.float64)
-    fcs = np.ascontiguousarray(faces)
-    if pos.ndim != 2 or pos.shape[1] != 3:
-        raise ValueError(f"positions: expected an (N, 3) float array, got shape {pos.shape}")
-    if fcs.ndim != 2 or fcs.shape[1] != 3 or fcs.shape[0] == 0:
-        raise ValueError(f"faces: expected an (M, 3) int array with M ≥ 1, got shape {fcs.shape}")
-    if not np.issubdtype(fcs.dtype, np.integer):
-        raise ValueError(f"faces: expected integer vertex indices, got dtype {fcs.dtype}")
-    fcs = fcs.astype(np.int64)
-    if fcs.min() < 0 or fcs.max() >= pos.shape[0]:
-        raise ValueError(f"faces: expected indices in [0, {pos.shape[0]}), got "
-                         f"[{fcs.min()}, {fcs.max()}]")
-    if not np.all(np.isfinite(pos)):
-        raise ValueError("positions: expected finite coordinates, found NaN or inf")
+    pos, fcs = checked_mesh(positions, faces, "positions", "faces")
     M = fcs.shape[0]
     target = _target(M, target_faces, ratio)
     if M <= target:

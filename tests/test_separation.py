@@ -24,25 +24,9 @@ REPEATED_RTOL = 1e-7
 
 # ----------------------------------------------------------------------------- helpers
 
-def _rotation(rng: np.random.Generator) -> np.ndarray:
-    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
-
-
-def _to_face_frames(mesh: CrackMesh, S: np.ndarray) -> np.ndarray:
-    """World-space in-plane tensor S (3×3) → packed stress Eᵀ S E in each face frame."""
-    L = np.einsum("fri,rs,fsj->fij", mesh.frames, S, mesh.frames)
-    return np.column_stack([L[:, 0, 0], L[:, 1, 1], L[:, 0, 1]])
-
-
-def _unpack2(s: np.ndarray) -> np.ndarray:
-    out = np.empty(s.shape[:-1] + (2, 2))
-    out[..., 0, 0], out[..., 1, 1] = s[..., 0], s[..., 1]
-    out[..., 0, 1] = out[..., 1, 0] = s[..., 2]
-    return out
+from physics_helpers import rotation as _rotation  # noqa: E402
+from physics_helpers import to_face_frames as _to_face_frames  # noqa: E402
+from physics_helpers import unpack2 as _unpack2  # noqa: E402
 
 
 def _pack3(A: np.ndarray) -> np.ndarray:
