@@ -112,6 +112,9 @@ class BakeResult:
     ranges : map name → (min, max) in mesh units of data maps stored normalised in PNG.
     timings : stage → seconds (``write_<map>`` per file).
     coverage : (R, R) float32 fraction of each texel covered by the mesh's islands.
+    openings : (E,) widest-gap opening of each crack edge after widening (mesh units; 0
+        for thin-line cracks).
+    settings : the settings of the bake.
     repairs : what loading repaired.
     """
 
@@ -121,6 +124,8 @@ class BakeResult:
     ranges: dict[str, tuple[float, float]]
     timings: dict[str, float]
     coverage: np.ndarray
+    openings: np.ndarray
+    settings: BakeSettings
     repairs: dict[str, int] = field(default_factory=dict)
 
 
@@ -256,7 +261,10 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     t = time.perf_counter()
     files, ranges = write_maps(Path(out_dir), name, vals, settings, h, timings)
     timings["write"] = time.perf_counter() - t
-    return BakeResult(L, res, files, ranges, timings, cov, dict(mesh.repairs))
+    openings = post.crack_openings(res, wid.positions) if wid is not None else \
+        np.zeros(res.crack_roots.shape[0])
+    return BakeResult(L, res, files, ranges, timings, cov, openings, settings,
+                      dict(mesh.repairs))
 
 
 def _line_mask(L: maps.OutputMesh, res: SimResult, settings: BakeSettings) -> np.ndarray:

@@ -1,0 +1,101 @@
+"""Pipeline records written beside every asset: ``cracks.json`` (the crack graph) and
+``manifest.json`` (every file with its role, colour space, size and SHA-256).
+
+Both are byte-deterministic (sorted keys, fixed float formatting) and written to a
+temporary name, then renamed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from sim import FIXED, FREE
+
+CRACKS_FORMAT = "crackbake.cracks/1"
+MANIFEST_FORMAT = "crackbake.manifest/1"
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _round(a: np.ndarray, digits: int = 7) -> list:
+    return np.round(np.asarray(a, np.float64), digits).tolist()
+
+
+def cracks_document(result, package) -> dict:
+    """The crack graph of a bake as a JSON-ready dict (schema in the README).
+
+    vertices: 3-D position on the output surface (mesh units) and UV (glTF convention);
+    ``boundary``: "fixed", "free" or null.  edges: vertex pairs, birth event (1-based),
+    normalised birth time in [0, 1], pass index and opening width (mesh units).
+    """
+    res = result.sim
+    roots = np.unique(res.crack_roots) if res.crack_roots.size else np.zeros(0, np.int64)
+    flags = np.zeros(roots.shape[0], np.uint8)
+    if roots.size:  # a root is on a boundary if any of its copies is
+        allf = np.zeros(int(res.vertex_root.max()) + 1, np.uint8)
+        np.bitwise_or.at(allf, res.vertex_root, res.vertex_flags)
+        flags = allf[roots]
+    boundary = np.where(flags & FIXED, "fixed", np.where(flags & FREE, "free", ""))
+    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
+    t_norm = res.crack_time / t_max if t_max > 0 else np.zeros_like(res.crack_time)
+    verts = [{"position": p, "uv": u, "boundary": (b or None)}
+             for p, u, b in zip(_round(package.crack_points), _round(package.crack_uv),
+                                boundary.tolist())]
+    edges = [{"vertices": [int(a), int(b)], "birth_event": int(e), "birth_time": float(t),
+              "pass": int(p), "opening": float(o)}
+             for (a, b), e, t, p, o in zip(package.crack_edges.tolist(), res.crack_event.tolist(),
+                                           np.round(t_norm, 7).tolist(), res.crack_pass.tolist(),
+                                           np.round(result.openings, 9).tolist())]
+    return {"format": CRACKS_FORMAT, "units": {"position": "mesh units",
+                                               "meters_per_unit": package.meters_per_unit,
+                                               "uv": "glTF (0,0) top-left, v down",
+                                               "opening": "mesh units",
+                                               "birth_time": "normalised simulated time"},
+            "events": int(res.n_events), "vertices": verts, "edges": edges}
+
+
+def write_cracks_json(path, result, package) -> Path:
+    path = Path(path)
+    _atomic_write_text(path, json.dumps(cracks_document(result, package), sort_keys=True,
+                                        indent=1) + "\n")
+    return path
+
+
+def sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_manifest(path, entries: list[tuple[Path, str, str]], *, preset: str | None, seed: int,
+                   tool_version: str, extra: dict | None = None) -> Path:
+    """``entries``: (file, role, colour space) for every file of the output.  Paths are
+    recorded relative to the manifest's folder."""
+    path = Path(path)
+    files = []
+    for f, role, cs in sorted(entries, key=lambda e: str(e[0])):
+        f = Path(f)
+        files.append({"path": os.path.relpath(f, path.parent), "role": role,
+                      "colorspace": cs, "bytes": f.stat().st_size, "sha256": sha256(f)})
+    doc = {"format": MANIFEST_FORMAT, "tool": "crackbake", "tool_version": tool_version,
+           "preset": preset, "seed": int(seed), "files": files, **(extra or {})}
+    _atomic_write_text(path, json.dumps(doc, sort_keys=True, indent=1) + "\n")
+    return path
