@@ -191,11 +191,18 @@ def from_bake(result, out_dir, *, profile=None, colors: MaterialColors = Materia
         tmp.replace(normal)
     lo, hi = result.ranges.get("height", (0.0, 1.0))
     L = result.L
-    maps = MaterialMaps(base_color=base, normal=normal, orm=orm, height=Path(files["height"]),
+    maps = MaterialMaps(base_color=base, normal=normal, orm=orm, height=out / Path(files["height"]).name,
                         height_scale=hi - lo, height_offset=lo,
                         normal_green_down=profile.normal_convention == "directx")
-    data = {k: Path(files[k]) for k in ("depth", "height", "curl", "crack_age", "cell_id",
-                                        "crack_mask") if k in files}
+    data = {}
+    for k in ("depth", "height", "curl", "crack_age", "cell_id", "crack_mask"):
+        if k in files:  # ship the data maps in the asset's own folder
+            src, dst = Path(files[k]), out / Path(files[k]).name
+            if src.resolve() != dst.resolve():
+                tmp = dst.with_name(f".{dst.name}.tmp")
+                shutil.copyfile(src, tmp)
+                tmp.replace(dst)
+            data[k] = dst
     data.update(extra_files)
     pts, uv, edges = crack_curves(result)
     return AssetPackage(

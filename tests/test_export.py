@@ -1,0 +1,119 @@
+"""Packaging a bake: profiles, base colour / ORM, cracks.json and manifest.json."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baker import raster
+from baker.bake import BakeSettings, bake
+from baker.export import export_asset
+from baker.load import load_mesh_arrays
+from baker.textures import read_image
+from sim import SimParams, UniformShrinkage, primitives
+
+MUD = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    try:
+        raster.gl_context()
+    except raster.EGLUnavailable as e:  # pragma: no cover
+        pytest.skip(str(e))
+    pos, faces = primitives.plane(8, jitter=0.0)  # an open tile: free boundaries
+    out = tmp_path_factory.mktemp("tile")
+    s = BakeSettings(resolution=128, supersample=2, sim_triangles=3000, output_faces=None)
+    return bake(load_mesh_arrays(pos, faces, name="tile"), out, passes=MUD, settings=s, seed=4)
+
+
+def test_manifest_lists_every_file_with_its_hash(baked, tmp_path):
+    ex = export_asset(baked, tmp_path, formats=("glb", "usda"), preset="mud", seed=4)
+    doc = json.loads(ex.manifest.read_text())
+    assert doc["preset"] == "mud" and doc["seed"] == 4 and doc["tool"] == "crackbake"
+    listed = {e["path"]: e for e in doc["files"]}
+    for p, role, cs in ex.files:
+        e = listed[str(Path(p).relative_to(tmp_path)) if Path(p).is_relative_to(tmp_path)
+                   else str(p)]
+        assert e["sha256"] == hashlib.sha256(Path(p).read_bytes()).hexdigest()
+        assert e["bytes"] == Path(p).stat().st_size
+    roles = {e["role"]: e["colorspace"] for e in doc["files"]}
+    assert roles["base colour"] == "sRGB" and roles["normal"] == "raw"
+    assert ex.assets["glb"].exists() and ex.assets["usda"].exists()
+
+
+def test_cracks_json_graph(baked, tmp_path):
+    ex = export_asset(baked, tmp_path, formats=("glb",))
+    doc = json.loads(ex.cracks.read_text())
+    res = baked.sim
+    assert len(doc["edges"]) == res.crack_roots.shape[0] > 0
+    V = np.array([v["position"] for v in doc["vertices"]])
+    assert np.abs(V[:, 2]).max() < 1e-6, "crack points must lie on the output surface"
+    for e in doc["edges"]:
+        assert 0 <= e["birth_time"] <= 1 and e["birth_event"] >= 1 and e["opening"] >= 0
+        assert all(0 <= i < len(V) for i in e["vertices"])
+    kinds = {v["boundary"] for v in doc["vertices"]}
+    assert "free" in kinds, "cracks of an open tile reach its free boundary"
+    on_edge = [v for v in doc["vertices"] if v["boundary"] == "free"]
+    assert all(max(abs(v["position"][0]), abs(v["position"][1])) > 0.5 - 1e-6 for v in on_edge)
+
+
+def test_profiles_name_files_and_flip_normals(baked, tmp_path):
+    k = export_asset(baked, tmp_path / "k", formats=("glb",))
+    u = export_asset(baked, tmp_path / "u", formats=("glb",), profile="unreal")
+    names = {Path(p).name for p, _, _ in u.files}
+    assert {"T_tile_D.png", "T_tile_N.png", "T_tile_ORM.png"} <= names
+    gl = read_image(tmp_path / "k" / "tile_Normal.png")[0]
+    dx = read_image(tmp_path / "u" / "T_tile_N.png")[0]
+    np.testing.assert_allclose(dx[..., 1], 1.0 - gl[..., 1], atol=1 / 255 + 1e-6)
+    np.testing.assert_array_equal(dx[..., [0, 2]], gl[..., [0, 2]])
+    uni = export_asset(baked, tmp_path / "y", formats=("glb",), profile="unity")
+    mm = read_image(tmp_path / "y" / "tile_MaskMap.png")[0]
+    orm = read_image(tmp_path / "y" / "tile_OcclusionRoughnessMetallic.png")[0]
+    assert mm.shape[2] == 4
+    np.testing.assert_allclose(mm[..., 1], orm[..., 0], atol=1 / 255 + 1e-6)  # G = AO
+    np.testing.assert_allclose(mm[..., 3], 1 - orm[..., 1], atol=1 / 255 + 1e-6)  # A = smooth
+    assert uni.assets["glb"].exists() and k.assets["glb"].exists()
+    with pytest.raises(ValueError, match="profile"):
+        export_asset(baked, tmp_path / "z", profile="cryengine")
+
+
+def test_base_color_darkens_in_cracks(baked, tmp_path):
+    export_asset(baked, tmp_path, formats=("glb",))
+    base = read_image(tmp_path / "tile_BaseColor.png")[0]
+    mask = read_image(baked.files["crack_mask"])[0][..., 0]
+    lum = base[..., :3].mean(axis=2)
+    assert lum[mask > 0.9].mean() < 0.6 * lum[mask < 0.05].mean()
+
+
+def test_baked_asset_validates_in_every_format(baked, tmp_path):
+    """A real bake exported as glb, gltf, usda, usdc and usdz: the Khronos validator reports
+    no error and no warning, UsdValidation no error, and real readers see the mesh."""
+    from baker.validate_gltf import validate_gltf
+    from baker.validate_usd import validate_usd
+
+    ex = export_asset(baked, tmp_path, formats=("glb", "gltf", "usda", "usdc", "usdz"))
+    n_tri = baked.L.atlas_faces.shape[0]
+    for fmt in ("glb", "gltf"):
+        rep = validate_gltf(ex.assets[fmt])
+        assert rep.errors == 0 and rep.warnings == 0, rep.format()
+    import trimesh
+
+    scene = trimesh.load(ex.assets["glb"], force="scene")
+    tris = sum(g.faces.shape[0] for g in scene.geometry.values()
+               if isinstance(g, trimesh.Trimesh))
+    assert tris == n_tri
+    from pxr import Usd, UsdGeom, UsdShade
+
+    for fmt in ("usda", "usdc", "usdz"):
+        rep = validate_usd(ex.assets[fmt])
+        assert not rep.errors, rep.errors
+        stage = Usd.Stage.Open(str(ex.assets[fmt]))
+        mesh = next(UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+        assert len(mesh.GetFaceVertexCountsAttr().Get()) == n_tri
+        mat, _ = UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()
+        assert mat
