@@ -46,12 +46,26 @@ ROLES = {  # data map → (role, colour space)
 }
 
 
+def texture_array(texture) -> np.ndarray | None:
+    """An input's base-colour texture as an (H, W, C) array: arrays pass through, image
+    files are read with OpenImageIO (sRGB values in [0, 1])."""
+    if texture is None or isinstance(texture, np.ndarray):
+        return texture
+    from .textures import read_image
+
+    return read_image(texture)[0]
+
+
 def export_asset(result, out_dir, *, formats: Sequence[str] = ("glb",), profile: str = "khronos",
                  colors: MaterialColors = MaterialColors(), preset: str | None = None,
                  seed: int = 0, name: str | None = None,
-                 base_color_texture: np.ndarray | None = None, up_axis: str = "Y",
+                 base_color_texture=None, up_axis: str = "Y",
                  meters_per_unit: float = 1.0) -> ExportResult:
-    """Write the asset of a bake in every requested format, plus the records."""
+    """Write the asset of a bake in every requested format, plus the records.
+
+    ``base_color_texture``: the input's own base colour (an array or an image file), kept
+    and darkened in the cracks — with ``keep_uvs`` bakes, so it lines up with the maps.
+    """
     bad = [f for f in formats if f not in FORMATS]
     if bad or not formats:
         raise ValueError(f"formats: expected some of {', '.join(FORMATS)}, got {list(formats)}")
@@ -61,7 +75,7 @@ def export_asset(result, out_dir, *, formats: Sequence[str] = ("glb",), profile:
     extras = {"preset": preset, "seed": int(seed), "tool_version": tool_version(),
               "profile": prof.name}
     pkg = from_bake(result, out, profile=prof, colors=colors, name=name,
-                    base_color_texture=base_color_texture, up_axis=up_axis,
+                    base_color_texture=texture_array(base_color_texture), up_axis=up_axis,
                     meters_per_unit=meters_per_unit, extras=extras)
     entries: dict[Path, tuple[str, str]] = {
         pkg.maps.base_color: ("base colour", "sRGB"), pkg.maps.normal: ("normal", "raw"),

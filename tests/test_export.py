@@ -117,3 +117,44 @@ def test_baked_asset_validates_in_every_format(baked, tmp_path):
         assert len(mesh.GetFaceVertexCountsAttr().Get()) == n_tri
         mat, _ = UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()
         assert mat
+
+
+def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path):
+    """fuze.obj with its texture, UVs kept: the exported glTF's UVs are the input's and its
+    base colour still shows the original texture outside the cracks."""
+    fuze = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "fuze.obj"
+    if not fuze.exists():
+        pytest.skip("../shared/meshes is absent (a fresh clone has no shared folder)")
+    try:
+        raster.gl_context()
+    except raster.EGLUnavailable as e:  # pragma: no cover
+        pytest.skip(str(e))
+    from baker.load import load_mesh
+    from baker.tangents import tangent_frames  # noqa: F401  (frames come from the bake)
+
+    mesh = load_mesh(fuze)
+    s = BakeSettings(resolution=256, supersample=1, sim_triangles=4000, keep_uvs=True)
+    res = bake(mesh, tmp_path / "bake", passes=MUD, settings=s, seed=2)
+    ex = export_asset(res, tmp_path / "out", formats=("gltf",),
+                      base_color_texture=mesh.base_color_texture)
+    doc = json.loads(ex.assets["gltf"].read_text())
+    prim = doc["meshes"][0]["primitives"][0]
+    acc = doc["accessors"][prim["attributes"]["TEXCOORD_0"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    buf = (tmp_path / "out" / doc["buffers"][view["buffer"]]["uri"]).read_bytes()
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    uv = np.frombuffer(buf, np.float32, count=2 * acc["count"], offset=start).reshape(-1, 2)
+    np.testing.assert_allclose(uv, mesh.uv.astype(np.float32), atol=0)
+    # outside the cracks the base colour is the original texture, resampled to 256²
+    base = read_image(tmp_path / "out" / "fuze_BaseColor.png")[0][..., :3]
+    tex = read_image(mesh.base_color_texture)[0][..., :3]
+    ys = np.arange(256) * tex.shape[0] // 256
+    xs = np.arange(256) * tex.shape[1] // 256
+    ref = tex[ys][:, xs]
+    mask = read_image(res.files["crack_mask"])[0][..., 0]
+    clean = (mask < 0.01) & (res.coverage > 0.99)
+    assert clean.mean() > 0.1
+    assert np.abs(base[clean] - ref[clean]).max() < 2.5 / 255
+    cracked = mask > 0.9
+    if cracked.any():
+        assert base[cracked].mean() < ref[cracked].mean()
