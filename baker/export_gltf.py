@@ -72,16 +72,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import struct
-import tempfile
 from pathlib import Path
 from typing import ClassVar
 from urllib.parse import quote
 
 import numpy as np
 
+from baker.atomic import copy_file, write_bytes
 from baker.meshcheck import checked_mesh
 from baker.package import AssetPackage
 
@@ -518,43 +516,6 @@ def glb_bytes(document: dict, buffer: bytes) -> bytes:
     return struct.pack("<III", _GLB_MAGIC, _GLB_VERSION, 12 + len(chunks)) + chunks
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path`` and rename it over ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _atomic_copy(src: Path, dest: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    os.close(fd)
-    try:
-        shutil.copyfile(src, tmp)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, dest)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def write_gltf(pkg: AssetPackage, path) -> list[Path]:
     """Write ``pkg`` as a glTF 2.0 asset (see the module notes for the content).
 
@@ -638,13 +599,13 @@ def write_gltf(pkg: AssetPackage, path) -> list[Path]:
     document, buffer = build_document(pkg, images, data_uris, height_uri)
 
     for src, dest in resources.copies():
-        _atomic_copy(src, dest)
+        copy_file(src, dest)
     if glb:
-        _atomic_write(path, glb_bytes(document, buffer))
+        write_bytes(path, glb_bytes(document, buffer))
         written = [path.resolve()]
     else:
         document["buffers"][0] = {"uri": quote(bin_path.name), **document["buffers"][0]}
-        _atomic_write(bin_path, buffer)
-        _atomic_write(path, _json_bytes(document, indent=2) + b"\n")
+        write_bytes(bin_path, buffer)
+        write_bytes(path, _json_bytes(document, indent=2) + b"\n")
         written = [path.resolve(), bin_path.resolve()]
     return written + [f for f in resources.files() if f not in written]

@@ -158,9 +158,8 @@ def from_bake(result, out_dir, *, profile=None, colors: MaterialColors = Materia
     ``profile`` (:mod:`baker.profiles`, default Khronos) in ``out_dir``; the normal map is
     the bake's own, copied to the profile's name; the raw data maps are the bake's files.
     """
-    import shutil
-
     from . import textures
+    from .atomic import copy_file
     from .profiles import PROFILES
 
     profile = profile or PROFILES["khronos"]
@@ -186,9 +185,7 @@ def from_bake(result, out_dir, *, profile=None, colors: MaterialColors = Materia
         n[..., 1] = 1.0 - n[..., 1]  # OpenGL ↔ DirectX: the green channel flips exactly
         textures.write_png8(normal, n, "linear")
     elif Path(files["normal"]).resolve() != normal.resolve():
-        tmp = normal.with_name(f".{normal.name}.tmp")
-        shutil.copyfile(files["normal"], tmp)
-        tmp.replace(normal)
+        copy_file(files["normal"], normal)
     lo, hi = result.ranges.get("height", (0.0, 1.0))
     L = result.L
     maps = MaterialMaps(base_color=base, normal=normal, orm=orm, height=out / Path(files["height"]).name,
@@ -199,9 +196,7 @@ def from_bake(result, out_dir, *, profile=None, colors: MaterialColors = Materia
         if k in files:  # ship the data maps in the asset's own folder
             src, dst = Path(files[k]), out / Path(files[k]).name
             if src.resolve() != dst.resolve():
-                tmp = dst.with_name(f".{dst.name}.tmp")
-                shutil.copyfile(src, tmp)
-                tmp.replace(dst)
+                copy_file(src, dst)
             data[k] = dst
     data.update(extra_files)
     pts, uv, edges = crack_curves(result)

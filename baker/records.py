@@ -10,27 +10,16 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from sim import FIXED, FREE
 
+from .atomic import write_text
+
 CRACKS_FORMAT = "crackbake.cracks/1"
 MANIFEST_FORMAT = "crackbake.manifest/1"
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _round(a: np.ndarray, digits: int = 7) -> list:
@@ -72,7 +61,7 @@ def cracks_document(result, package) -> dict:
 
 def write_cracks_json(path, result, package) -> Path:
     path = Path(path)
-    _atomic_write_text(path, json.dumps(cracks_document(result, package), sort_keys=True,
+    write_text(path, json.dumps(cracks_document(result, package), sort_keys=True,
                                         indent=1) + "\n")
     return path
 
@@ -97,5 +86,5 @@ def write_manifest(path, entries: list[tuple[Path, str, str]], *, preset: str | 
                       "colorspace": cs, "bytes": f.stat().st_size, "sha256": sha256(f)})
     doc = {"format": MANIFEST_FORMAT, "tool": "crackbake", "tool_version": tool_version,
            "preset": preset, "seed": int(seed), "files": files, **(extra or {})}
-    _atomic_write_text(path, json.dumps(doc, sort_keys=True, indent=1) + "\n")
+    write_text(path, json.dumps(doc, sort_keys=True, indent=1) + "\n")
     return path

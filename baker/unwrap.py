@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from baker.meshcheck import checked_mesh
+
 MAX_FACES = 200_000  #: above this, xatlas takes minutes: simplify first
 JITTER = 1e-7  #: crash retry: positions moved by ≤ this × bbox size (far below any feature)
 JITTER_SEED = 0  #: the jitter is seeded: the retry is deterministic too
@@ -133,20 +135,9 @@ def unwrap(positions, faces, *, resolution: int = 2048, padding_px: int | None =
     given, bilinear expansion and chart rotation on (defaults).  Deterministic: the same
     input gives the same atlas.
     """
-    pos = np.ascontiguousarray(positions, dtype=np.float64)
-    fcs = np.asarray(faces)
-    if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 3:
+    pos, fcs = checked_mesh(positions, faces)
+    if pos.shape[0] < 3:
         raise ValueError(f"positions: expected an (N, 3) float array with N ≥ 3, got {pos.shape}")
-    if fcs.ndim != 2 or fcs.shape[1] != 3 or fcs.shape[0] == 0:
-        raise ValueError(f"faces: expected an (M, 3) int array with M ≥ 1, got {fcs.shape}")
-    if not np.issubdtype(fcs.dtype, np.integer):
-        raise ValueError(f"faces: expected integer vertex indices, got dtype {fcs.dtype}")
-    fcs = np.ascontiguousarray(fcs, dtype=np.int64)
-    if fcs.min() < 0 or fcs.max() >= pos.shape[0]:
-        raise ValueError(f"faces: expected indices in [0, {pos.shape[0]}), "
-                         f"got [{fcs.min()}, {fcs.max()}]")
-    if not np.all(np.isfinite(pos)):
-        raise ValueError("positions: expected finite coordinates, found NaN or inf")
     if fcs.shape[0] > max_faces:
         raise ValueError(f"faces: {fcs.shape[0]} faces exceed the unwrap limit max_faces="
                          f"{max_faces} (xatlas would take minutes): simplify first "

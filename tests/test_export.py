@@ -130,7 +130,6 @@ def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path):
     except raster.EGLUnavailable as e:  # pragma: no cover
         pytest.skip(str(e))
     from baker.load import load_mesh
-    from baker.tangents import tangent_frames  # noqa: F401  (frames come from the bake)
 
     mesh = load_mesh(fuze)
     s = BakeSettings(resolution=256, supersample=1, sim_triangles=4000, keep_uvs=True)
