@@ -116,6 +116,7 @@ class BakeResult:
         for thin-line cracks).
     settings : the settings of the bake.
     repairs : what loading repaired.
+    warnings : problems that did not stop the bake (e.g. overlapping UV charts).
     """
 
     L: maps.OutputMesh
@@ -127,6 +128,7 @@ class BakeResult:
     openings: np.ndarray
     settings: BakeSettings
     repairs: dict[str, int] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 def _edge_for(positions: np.ndarray, faces: np.ndarray, n_triangles: int) -> float:
@@ -136,9 +138,10 @@ def _edge_for(positions: np.ndarray, faces: np.ndarray, n_triangles: int) -> flo
     return math.sqrt(4.0 * area / (math.sqrt(3.0) * n_triangles))
 
 
-def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, float]
-                ) -> tuple[maps.OutputMesh, bool]:
-    """L (simplified or kept) with its atlas; returns (L, simplified?)."""
+def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, float],
+                warnings: list[str] | None = None) -> tuple[maps.OutputMesh, bool]:
+    """L (simplified or kept) with its atlas; returns (L, simplified?).  Problems that do
+    not stop the bake are appended to ``warnings``."""
     t = time.perf_counter()
     simplified = False
     if settings.keep_uvs:
@@ -164,6 +167,10 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
     atlas = unwrap(pos, fcs, resolution=settings.resolution, padding_px=max(2, pad // 2),
                    timeout_s=settings.unwrap_timeout_s)
     timings["unwrap"] = time.perf_counter() - t
+    if atlas.overlapping_faces and warnings is not None:
+        # xatlas could not separate every chart: those faces share texels in every map
+        warnings.append(f"{mesh.source or mesh.name}: {atlas.overlapping_faces} faces overlap "
+                        f"in the UV atlas; their maps are shared")
     apos = pos[atlas.vmapping]
     frames = tangent_frames(apos, atlas.faces, atlas.uv, group=atlas.vmapping)
     return maps.OutputMesh(pos, fcs, atlas.faces, atlas.uv, atlas.vmapping, frames), simplified
@@ -223,7 +230,8 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     mesh = source if isinstance(source, LoadedMesh) else load_mesh(source)
     timings["load"] = time.perf_counter() - t
     name = name or mesh.name
-    L, simplified = output_mesh(mesh, settings, timings)
+    warnings: list[str] = []
+    L, simplified = output_mesh(mesh, settings, timings, warnings)
     sim, h = simulate_on(L, mesh, simplified, settings, passes, seed, timings, fixed_selector)
     res = sim.result()
 
@@ -264,7 +272,7 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     openings = post.crack_openings(res, wid.positions) if wid is not None else \
         np.zeros(res.crack_roots.shape[0])
     return BakeResult(L, res, files, ranges, timings, cov, openings, settings,
-                      dict(mesh.repairs))
+                      dict(mesh.repairs), tuple(warnings))
 
 
 def _line_mask(L: maps.OutputMesh, res: SimResult, settings: BakeSettings) -> np.ndarray:

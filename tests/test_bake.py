@@ -291,3 +291,20 @@ def test_keep_uvs_bakes_into_the_inputs_own_atlas(tmp_path):
     cov_in = r.coverage > 0.5
     assert cov_in.mean() > 0.1
     assert read_image(r.files["crack_mask"])[0][..., 0][cov_in].max() > 0.5
+
+
+def test_overlapping_atlas_is_reported(monkeypatch, tmp_path):
+    """An atlas xatlas could not untangle does not stop the bake but is reported."""
+    egl_or_skip()
+    import dataclasses
+
+    real = bake_mod.unwrap
+
+    def overlapping(*a, **kw):
+        return dataclasses.replace(real(*a, **kw), overlapping_faces=3)
+
+    monkeypatch.setattr(bake_mod, "unwrap", overlapping)
+    pos, faces = primitives.icosphere(1)
+    m = load_mesh_arrays(pos * (1 + 0.01 * pos[:, :1]), faces, name="ball")
+    r = bake(m, tmp_path, passes=MUD, settings=BakeSettings(resolution=32, sim_triangles=400))
+    assert any("3 faces overlap" in w for w in r.warnings)
