@@ -201,8 +201,8 @@ def simulate_on(L: maps.OutputMesh, mesh: LoadedMesh, simplified: bool, settings
     cm = CrackMesh(spos, S.faces, face_param=S.face_param, corner_bary=S.corner_bary,
                    fixed=fixed, condition_input=True)  # simplification leaves slivers
     sim = Simulation(cm, seed)
-    for params, fields in passes:
-        sim.run(params, fields)
+    for params, fields, *reset in passes:  # (SimParams, fields[, reset_stress])
+        sim.run(params, fields, reset_stress=bool(reset and reset[0]))
     if settings.finish and passes:
         finish_cracks(sim, passes[-1][0])
     timings["simulate"] = time.perf_counter() - t
@@ -219,7 +219,8 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     ----------
     source : a mesh file (any format ``baker.load`` reads) or an already loaded mesh.
     out_dir : folder for the texture files (created if missing).
-    passes : simulation passes, each (SimParams, fields) (Fig. 9: several passes).
+    passes : simulation passes, each (SimParams, fields) or (SimParams, fields,
+        reset_stress) (Fig. 9: several passes on the same cracked mesh).
     settings : BakeSettings.
     seed : seed of the simulation (deterministic output).
     name : asset name used in file names (default: the mesh's name).

@@ -1,0 +1,254 @@
+"""``crackbake`` — the command line, a thin layer over :mod:`baker.bake`, :mod:`baker.export`
+and :mod:`baker.presets`.
+
+    crackbake bake [INPUT] --preset NAME --out DIR [--set key=value …] [--seed N]
+                   [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs]
+                   [--faces N] [--frames N] [--json] [--quiet] [--debug]
+    crackbake presets [NAME]
+    crackbake validate FILE …
+
+Exit codes: 0 success, 1 an asset failed, 2 a usage or preset error.  Errors are one line
+(what, where, what was expected) unless ``--debug``.  Each asset is written into a
+temporary folder beside its destination and renamed into place when complete, so a
+failure never leaves a partial output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(Exception):
+    """A problem with the command line or a preset (exit code 2)."""
+
+
+def _log(args, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _formats(text: str) -> list[str]:
+    from .export import FORMATS
+
+    out = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in out if f not in FORMATS]
+    if bad or not out:
+        raise UsageError(f"--format: expected a comma-separated list of {', '.join(FORMATS)}, "
+                         f"got {text!r}")
+    return out
+
+
+def _preset(args):
+    from . import presets
+
+    overrides = list(args.set or [])
+    if args.resolution is not None:
+        overrides.append(f"bake.resolution={args.resolution}")
+    if args.faces is not None:
+        overrides.append(f"bake.output_faces={args.faces}")
+    if args.keep_uvs:
+        overrides.append("bake.keep_uvs=true")
+    if args.profile is not None:
+        overrides.append(f"bake.normal_convention=\"{_profile_convention(args.profile)}\"")
+    try:
+        return presets.apply_overrides(args.preset, overrides)
+    except presets.PresetError as e:
+        raise UsageError(str(e)) from e
+
+
+def _profile_convention(name: str) -> str:
+    from .profiles import get_profile
+
+    try:
+        return get_profile(name).normal_convention
+    except ValueError as e:
+        raise UsageError(f"--profile: {e}") from e
+
+
+def write_frames(result, out: Path, name: str, n: int) -> list[Path]:
+    """Time-lapse frames (Fig. 14): the crack mask with only the cracks born by frame k
+    (crack age ≤ k / n), as 8-bit PNGs."""
+    from . import textures
+
+    mask = textures.read_image(result.files["crack_mask"])[0][..., 0]
+    age = textures.read_image(result.files["crack_age"])[0][..., 0]
+    paths = []
+    for k in range(1, n + 1):
+        p = out / f"{name}_frame_{k:03d}.png"
+        textures.write_png8(p, (mask * (age <= k / n + 1e-6))[..., None], "linear")
+        paths.append(p)
+    return paths
+
+
+def cmd_bake(args) -> int:
+    from .bake import bake
+    from .export import export_asset
+    from .load import InputError, load_mesh
+
+    formats = _formats(args.format)
+    preset = _preset(args)
+    t0 = time.perf_counter()
+    try:
+        if args.input:
+            mesh = load_mesh(args.input)
+        else:
+            from .presets import build_asset
+
+            mesh = build_asset(preset)
+    except InputError as e:
+        raise _AssetFailure(str(e)) from e
+    name = mesh.name
+    dest = Path(args.out) / name
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=dest.parent))
+    try:
+        _log(args, f"crackbake: baking {name} with preset {preset.name} (seed {args.seed})")
+        res = bake(mesh, work / "maps", passes=preset.passes(), settings=preset.bake_settings(),
+                   seed=args.seed, name=name, fixed_selector=preset.fixed_selector())
+        _log(args, f"crackbake: {res.sim.n_events} crack events, "
+                   f"{res.sim.crack_roots.shape[0]} crack edges; exporting {', '.join(formats)}")
+        ex = export_asset(res, work, formats=formats, profile=args.profile or "khronos",
+                          colors=preset.colors(), preset=preset.name, seed=args.seed, name=name,
+                          base_color_texture=mesh.base_color_texture if
+                          preset.bake_settings().keep_uvs else None)
+        frames = write_frames(res, work, name, args.frames) if args.frames else []
+        shutil.rmtree(work / "maps")  # the maps the assets use were copied beside them
+        if dest.exists():
+            shutil.rmtree(dest)
+        os.replace(work, dest)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    summary = {"asset": name, "preset": preset.name, "seed": args.seed, "out": str(dest),
+               "assets": {k: str(dest / Path(v).name) for k, v in ex.assets.items()},
+               "manifest": str(dest / ex.manifest.name), "cracks": str(dest / ex.cracks.name),
+               "frames": [str(dest / p.name) for p in frames],
+               "crack_events": int(res.sim.n_events),
+               "crack_edges": int(res.sim.crack_roots.shape[0]),
+               "warnings": list(res.warnings), "seconds": round(time.perf_counter() - t0, 3),
+               "timings": {k: round(v, 4) for k, v in res.timings.items()}}
+    if args.json:
+        print(json.dumps(summary, sort_keys=True))
+    else:
+        _log(args, f"crackbake: wrote {dest} in {summary['seconds']:.1f} s")
+    for w in res.warnings:
+        _log(args, f"crackbake: warning: {w}")
+    return EXIT_OK
+
+
+def cmd_presets(args) -> int:
+    from . import presets
+
+    if args.name:
+        try:
+            print(presets.to_toml(presets.load_preset(args.name)), end="")
+        except presets.PresetError as e:
+            raise UsageError(str(e)) from e
+        return EXIT_OK
+    for name, desc in presets.list_presets():
+        print(f"{name:20s} {desc}")
+    return EXIT_OK
+
+
+def cmd_validate(args) -> int:
+    failed = 0
+    for f in args.files:
+        p = Path(f)
+        suffix = p.suffix.lower()
+        if not p.exists():
+            print(f"{p}: no such file", file=sys.stderr)
+            failed += 1
+            continue
+        if suffix in (".glb", ".gltf"):
+            from .validate_gltf import validate_gltf
+
+            rep = validate_gltf(p)
+            ok = rep.errors == 0
+            line = f"{p}: glTF {rep.errors} errors, {rep.warnings} warnings"
+        elif suffix in (".usda", ".usdc", ".usd", ".usdz"):
+            from .validate_usd import validate_usd
+
+            rep = validate_usd(p)
+            ok = not rep.errors
+            line = f"{p}: USD {len(rep.errors)} errors, {len(rep.warnings)} warnings"
+            for e in rep.errors:
+                line += f"\n  error: {e}"
+        else:
+            print(f"{p}: expected a .glb, .gltf, .usda, .usdc or .usdz file", file=sys.stderr)
+            failed += 1
+            continue
+        print(line)
+        failed += 0 if ok else 1
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+class _AssetFailure(Exception):
+    """An asset could not be baked (exit code 1)."""
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="crackbake", description="Procedural crack maps and "
+                                 "assets (Iben & O'Brien 2009).")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = ap.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("bake", help="bake one asset (the preset's built-in asset by default)")
+    b.add_argument("input", nargs="?", help="mesh file (OBJ, PLY, STL, OFF, glTF/GLB)")
+    b.add_argument("--preset", default="mud", help="preset name or .toml path (default mud)")
+    b.add_argument("--out", default="crackbake-out", help="output folder")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a preset value (dotted key), repeatable")
+    b.add_argument("--seed", type=int, default=1)
+    b.add_argument("--resolution", type=int)
+    b.add_argument("--format", default="glb", help="glb,gltf,usda,usdc,usdz (default glb)")
+    b.add_argument("--profile", help="khronos (default), unreal, unity or godot")
+    b.add_argument("--keep-uvs", action="store_true", help="keep the input mesh and its UVs")
+    b.add_argument("--faces", type=int, help="simplification target of the output mesh")
+    b.add_argument("--frames", type=int, default=0, help="write N time-lapse frames")
+    b.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+    b.add_argument("--quiet", action="store_true", help="no progress lines")
+    b.add_argument("--debug", action="store_true", help="show tracebacks")
+    b.set_defaults(func=cmd_bake)
+    p = sub.add_parser("presets", help="list presets, or print one fully resolved")
+    p.add_argument("name", nargs="?")
+    p.set_defaults(func=cmd_presets)
+    v = sub.add_parser("validate", help="run the glTF and USD validators")
+    v.add_argument("files", nargs="+")
+    v.set_defaults(func=cmd_validate)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # argparse: usage errors exit 2 already
+        return int(e.code) if isinstance(e.code, int) else EXIT_USAGE
+    debug = getattr(args, "debug", False)
+    try:
+        return args.func(args)
+    except UsageError as e:
+        print(f"crackbake: {e}", file=sys.stderr)
+        if debug:
+            traceback.print_exc()
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+    except Exception as e:  # an asset failed: one line, traceback only with --debug
+        print(f"crackbake: {args.command} failed: {e}", file=sys.stderr)
+        if debug:
+            traceback.print_exc()
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

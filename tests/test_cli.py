@@ -1,0 +1,79 @@
+"""The command line end to end: real files in a temp dir, exit codes, --json parsed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from baker import raster
+from baker.cli import main
+
+TINY = ["--set", "bake.resolution=64", "--set", "bake.sim_triangles=1500",
+        "--set", "bake.supersample=1", "--quiet"]
+
+
+def egl_or_skip():
+    try:
+        raster.gl_context()
+    except raster.EGLUnavailable as e:  # pragma: no cover
+        pytest.skip(str(e))
+
+
+def test_bake_builtin_asset_json_summary(tmp_path, capsys):
+    egl_or_skip()
+    rc = main(["bake", "--preset", "mud", "--out", str(tmp_path), "--format", "glb,usda",
+               "--frames", "3", "--json", *TINY])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    out = Path(summary["out"])
+    assert Path(summary["assets"]["glb"]).exists() and Path(summary["assets"]["usda"]).exists()
+    assert Path(summary["manifest"]).exists() and Path(summary["cracks"]).exists()
+    assert len(summary["frames"]) == 3 and all(Path(f).exists() for f in summary["frames"])
+    assert summary["crack_events"] > 0
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temp left behind"
+    assert out.parent == tmp_path
+
+
+def test_validate_command_on_outputs(tmp_path, capsys):
+    egl_or_skip()
+    assert main(["bake", "--out", str(tmp_path), "--format", "glb,usdz", "--json", *TINY]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rc = main(["validate", summary["assets"]["glb"], summary["assets"]["usdz"]])
+    assert rc == 0
+    bad = tmp_path / "broken.glb"
+    bad.write_bytes(b"glTF not really")
+    assert main(["validate", str(bad)]) == 1
+
+
+def test_presets_listing_and_resolved_toml(capsys):
+    assert main(["presets"]) == 0
+    listing = capsys.readouterr().out
+    assert "mud" in listing and "wood-grain" in listing
+    assert main(["presets", "mud-jagged"]) == 0
+    text = capsys.readouterr().out
+    assert "alpha = 0.5" in text
+
+
+def test_bad_preset_and_bad_input_exit_codes(tmp_path, capsys):
+    assert main(["bake", "--preset", "no-such-preset", "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no-such-preset" in err and "Traceback" not in err
+    assert main(["bake", "--set", "sim.alpha=1.2", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "alpha" in capsys.readouterr().err
+    junk = tmp_path / "junk.obj"
+    junk.write_text("this is not an obj\n")
+    assert main(["bake", str(junk), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "junk.obj" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    assert main(["bake", "--format", "fbx", "--out", str(tmp_path), "--quiet"]) == 2
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "baker.cli", "presets"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0 and "mud" in r.stdout
