@@ -201,7 +201,9 @@ def simulate_on(L: maps.OutputMesh, mesh: LoadedMesh, simplified: bool, settings
     cm = CrackMesh(spos, S.faces, face_param=S.face_param, corner_bary=S.corner_bary,
                    fixed=fixed, condition_input=True)  # simplification leaves slivers
     sim = Simulation(cm, seed)
+    param_uv = L.uv[L.atlas_faces]  # fields that need the output atlas bind to it here
     for params, fields, *reset in passes:  # (SimParams, fields[, reset_stress])
+        fields = [f.bind_atlas(param_uv) if hasattr(f, "bind_atlas") else f for f in fields]
         sim.run(params, fields, reset_stress=bool(reset and reset[0]))
     if settings.finish and passes:
         finish_cracks(sim, passes[-1][0])

@@ -9,9 +9,12 @@ with OpenImageIO; the simulation only ever sees the per-face weights
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from sim.fields import Masked, StressField, UniformShrinkage, face_centroid_uv
 
 
 def read_grayscale(path: str | Path) -> np.ndarray:
@@ -55,3 +58,45 @@ def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
 def face_weights(image: np.ndarray, centroid_uv: np.ndarray) -> np.ndarray:
     """Per-face stress weights 1 − intensity at each face centre's UV (black = 1)."""
     return np.clip(1.0 - sample_bilinear(image, centroid_uv), 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ImageStress(StressField):
+    """Uniform shrinkage weighted by a grayscale image through the output atlas (Fig. 9).
+
+    Parameters
+    ----------
+    image : path of the image (black = full stress, white = none; ``invert`` swaps).
+    initial, rate, jitter : as :class:`sim.fields.UniformShrinkage`.
+    invert : weight 1 − (1 − intensity): stress where the image is white (Fig. 9's second
+        pass: "reinitializing the surrounding area").
+
+    The weights need the UVs of the output mesh L, known only inside a bake:
+    :meth:`bind_atlas` returns the simulation field for an atlas, and the baker calls it
+    (an unbound ImageStress refuses to run).
+    """
+
+    image: str = ""
+    initial: float = 1.0
+    rate: float = 0.0
+    jitter: float = 0.0
+    invert: bool = False
+
+    def __post_init__(self):
+        if not self.image:
+            raise ValueError("ImageStress.image: expected the path of a grayscale image")
+        UniformShrinkage(self.initial, self.rate, self.jitter)  # validates the numbers
+
+    def bind_atlas(self, param_uv: np.ndarray) -> StressField:
+        """The field for parameter-face corner UVs ``param_uv`` (P, 3, 2) (glTF convention)."""
+        img = read_grayscale(self.image)
+
+        def weights(mesh) -> np.ndarray:
+            w = face_weights(img, face_centroid_uv(mesh, param_uv))
+            return 1.0 - w if self.invert else w
+
+        return Masked(UniformShrinkage(self.initial, self.rate, self.jitter), weights)
+
+    def initial_stress(self, mesh, rng):
+        raise RuntimeError("ImageStress needs the output atlas: bake it with baker.bake.bake, "
+                           "which binds it (ImageStress.bind_atlas)")

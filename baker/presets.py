@@ -54,13 +54,14 @@ from sim.fields import (
 )
 
 from .bake import BakeSettings
+from .image_weights import ImageStress
 from .package import MaterialColors
 
 PRESET_DIR = Path(__file__).resolve().parents[1] / "presets"
 REPO_ROOT = PRESET_DIR.parent
 
 ASSET_KINDS = ("plane", "cylinder", "cup", "sphere", "bump", "log")
-FIELD_TYPES = ("uniform", "directional", "across_grain", "rings", "impact",
+FIELD_TYPES = ("uniform", "directional", "across_grain", "rings", "impact", "image",
                "curvature_bias", "curvature_scale")
 SELECTORS = ("none", "open", "below")
 
@@ -142,10 +143,13 @@ class FieldSpec:
     params: tuple[tuple[str, Any], ...]
     pass_index: int = 0
 
-    def build(self) -> StressField:
+    def build(self, base: Path | None = None) -> StressField:
+        """The field; an image path is taken relative to ``base`` (the preset's folder)."""
         kw = dict(self.params)
         if self.type == "across_grain":
             return Directional.across_grain(**kw)
+        if self.type == "image" and base is not None and not Path(kw["image"]).is_absolute():
+            kw["image"] = str(base / kw["image"])
         return _FIELD_CLASSES[self.type](**kw)
 
 
@@ -175,8 +179,9 @@ class Preset:
 
     def passes(self) -> list[tuple[SimParams, list[StressField], bool]]:
         """[(SimParams, fields, reset_stress)] per pass, for ``baker.bake.bake(passes=...)``."""
+        base = Path(self.source).parent if self.source else None
         return [(dataclasses.replace(self.sim, **dict(p.sim)),
-                 [f.build() for f in self.fields if f.pass_index == i], p.reset_stress)
+                 [f.build(base) for f in self.fields if f.pass_index == i], p.reset_stress)
                 for i, p in enumerate(self.passes_)]
 
     def reset_stress(self) -> list[bool]:
@@ -201,6 +206,7 @@ class Preset:
 _FIELD_CLASSES: dict[str, type] = {
     "uniform": UniformShrinkage, "directional": Directional, "rings": Rings,
     "impact": Impact, "curvature_bias": CurvatureBias, "curvature_scale": CurvatureScale,
+    "image": ImageStress,
 }
 # across_grain is a constructor, not a class: its parameters (name -> (annotation, default))
 _ACROSS_GRAIN = {"grain": ("tuple[float, float, float]", dataclasses.MISSING),
@@ -497,9 +503,11 @@ def apply_overrides(name_or_path: str | Path | Preset, overrides: list[str]) -> 
     integer segment indexes an array: ``fields.0.initial=0.8``)."""
     if isinstance(name_or_path, Preset):
         d, shown = resolve_dict(name_or_path), name_or_path.source or name_or_path.name
+        source = name_or_path.source
     else:
         path = _locate(name_or_path)
         d, shown = _load_raw(path)
+        source = str(path)
     for item in overrides:
         where = f"{shown} (override {item!r})"
         key, sep, value = item.partition("=")
@@ -535,7 +543,7 @@ def apply_overrides(name_or_path: str | Path | Preset, overrides: list[str]) -> 
         else:
             raise PresetError(where, key, f"{'.'.join(parts[:-1])} is not a table")
     shown_over = f"{shown} (with overrides)" if overrides else shown
-    return _validate(shown_over, d, getattr(name_or_path, "source", str(name_or_path)))
+    return _validate(shown_over, d, source)
 
 
 # --------------------------------------------------------------------------- writing

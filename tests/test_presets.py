@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from baker import presets as P
+from baker import raster
+from baker.bake import bake
 from baker.presets import (
     PresetError,
     apply_overrides,
@@ -19,7 +21,8 @@ from baker.presets import (
 )
 
 BUILTIN = ["mud", "mud-jagged", "mud-curled", "crackle-glaze", "crackle-glass",
-           "glass-impact", "wood-grain", "wood-rings", "curvature-bias", "curvature-density"]
+           "glass-impact", "wood-grain", "wood-rings", "curvature-bias", "curvature-density",
+           "image-stress"]
 TINY = ["bake.resolution=64", "bake.sim_triangles=1500", "bake.supersample=1"]
 
 
@@ -215,3 +218,28 @@ def test_every_preset_bakes_at_a_tiny_size(gl, name, tmp_path):
     assert res.sim.crack_roots.shape[0] > 0
     mask = oiio.ImageBuf(str(res.files["crack_mask"])).get_pixels()
     assert mask.shape[:2] == (64, 64) and mask.max() > 0.5 and mask.mean() > 0.001
+
+
+def test_image_stress_first_pass_cracks_the_dark_letters(tmp_path):
+    """Fig. 9 through the whole baker: pass 0's stress comes from the shipped image (the
+    word in a band across the middle, sampled through the output atlas), so its cracks lie
+    in that band; pass 1 (reset, inverted image) cracks the surroundings."""
+    try:
+        raster.gl_context()
+    except raster.EGLUnavailable as e:  # pragma: no cover
+        pytest.skip(str(e))
+    from baker.image_weights import face_weights, read_grayscale
+    from baker.package import crack_curves
+
+    p = apply_overrides("image-stress", ["bake.resolution=64", "bake.sim_triangles=6000",
+                                         "bake.supersample=1"])
+    result = bake(build_asset(p), tmp_path, passes=p.passes(), settings=p.bake_settings(),
+                  seed=1, fixed_selector=p.fixed_selector())
+    res = result.sim
+    _, uv, edges = crack_curves(result)
+    # the image's darkness under each crack edge, through the atlas (charts may be rotated)
+    dark = face_weights(read_grayscale(P.PRESET_DIR / "image-stress.png"), uv[edges].mean(axis=1))
+    first, second = res.crack_pass == 0, res.crack_pass == 1
+    assert first.sum() > 20 and second.sum() > 20
+    assert np.mean(dark[first] > 0.5) > 2 * np.mean(dark[second] > 0.5)
+    assert np.mean(dark[first] > 0.5) > 0.5

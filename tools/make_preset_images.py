@@ -1,0 +1,53 @@
+"""Regenerate the images that ship with presets (developer script).
+
+    python tools/make_preset_images.py
+
+``presets/image-stress.png``: the word CRACK in black on white (Fig. 9), drawn from a 5×7
+bitmap font so that no font file is needed.  Black = full stress (§4.2.4).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from baker.textures import write_png8  # noqa: E402
+
+GLYPHS = {
+    "C": [" ### ", "#   #", "#    ", "#    ", "#    ", "#   #", " ### "],
+    "R": ["#### ", "#   #", "#   #", "#### ", "# #  ", "#  # ", "#   #"],
+    "A": [" ### ", "#   #", "#   #", "#####", "#   #", "#   #", "#   #"],
+    "K": ["#   #", "#  # ", "# #  ", "##   ", "# #  ", "#  # ", "#   #"],
+}
+
+
+def word_image(word: str = "CRACK", cell: int = 10, margin: int = 2) -> np.ndarray:
+    """(H, W) float image: 1 white background, 0 black letters."""
+    cols = len(word) * 6 - 1 + 2 * margin
+    rows = 7 + 2 * margin
+    bits = np.zeros((rows, cols), bool)
+    for i, ch in enumerate(word):
+        g = np.array([[c == "#" for c in row] for row in GLYPHS[ch]])
+        bits[margin:margin + 7, margin + 6 * i:margin + 6 * i + 5] = g
+    img = np.where(np.kron(bits, np.ones((cell, cell), bool)), 0.0, 1.0)
+    side = max(img.shape)  # square, the word centred (the presets' plane is square)
+    out = np.ones((side, side))
+    y0 = (side - img.shape[0]) // 2
+    out[y0:y0 + img.shape[0], :img.shape[1]] = img
+    return out
+
+
+def main() -> int:
+    path = Path(__file__).resolve().parents[1] / "presets" / "image-stress.png"
+    img = word_image()
+    write_png8(path, np.repeat(img[..., None], 3, axis=2), "sRGB")
+    print(f"{path}: {img.shape[1]}x{img.shape[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
