@@ -178,7 +178,8 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
 
 def simulate_on(L: maps.OutputMesh, mesh: LoadedMesh, simplified: bool, settings: BakeSettings,
                 passes: Sequence[tuple[SimParams, Sequence[StressField]]], seed: int,
-                timings: dict[str, float], fixed_selector=None) -> tuple[Simulation, float]:
+                timings: dict[str, float], fixed_selector=None, on_event=None
+                ) -> tuple[Simulation, float]:
     """Refine L into S, lift it onto the input when simplified, run the passes and finish.
     Returns the simulation and S's mean edge length."""
     t = time.perf_counter()
@@ -204,7 +205,7 @@ def simulate_on(L: maps.OutputMesh, mesh: LoadedMesh, simplified: bool, settings
     param_uv = L.uv[L.atlas_faces]  # fields that need the output atlas bind to it here
     for params, fields, *reset in passes:  # (SimParams, fields[, reset_stress])
         fields = [f.bind_atlas(param_uv) if hasattr(f, "bind_atlas") else f for f in fields]
-        sim.run(params, fields, reset_stress=bool(reset and reset[0]))
+        sim.run(params, fields, on_event, reset_stress=bool(reset and reset[0]))
     if settings.finish and passes:
         finish_cracks(sim, passes[-1][0])
     timings["simulate"] = time.perf_counter() - t
@@ -214,7 +215,7 @@ def simulate_on(L: maps.OutputMesh, mesh: LoadedMesh, simplified: bool, settings
 def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
          passes: Sequence[tuple[SimParams, Sequence[StressField]]],
          settings: BakeSettings = BakeSettings(), seed: int = 0, name: str | None = None,
-         fixed_selector=None) -> BakeResult:
+         fixed_selector=None, progress=None) -> BakeResult:
     """Bake crack maps for one asset (see the module docstring).
 
     Parameters
@@ -227,17 +228,31 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     seed : seed of the simulation (deterministic output).
     name : asset name used in file names (default: the mesh's name).
     fixed_selector : optional callable (positions, faces) → (N,) bool fixed mask on S.
+    progress : optional callable ``progress(stage, info)``: called with each stage's name
+        as it starts (``info`` empty) and, during the simulation, with ``"event"`` and the
+        :class:`sim.CrackEvent` as ``info["event"]`` (for progress bars).
     """
     timings: dict[str, float] = {}
+
+    def stage(name):
+        if progress is not None:
+            progress(name, {})
+
+    stage("load")
     t = time.perf_counter()
     mesh = source if isinstance(source, LoadedMesh) else load_mesh(source)
     timings["load"] = time.perf_counter() - t
     name = name or mesh.name
     warnings: list[str] = []
+    stage("unwrap")
     L, simplified = output_mesh(mesh, settings, timings, warnings)
-    sim, h = simulate_on(L, mesh, simplified, settings, passes, seed, timings, fixed_selector)
+    stage("simulate")
+    on_event = None if progress is None else (lambda ev: progress("event", {"event": ev}))
+    sim, h = simulate_on(L, mesh, simplified, settings, passes, seed, timings, fixed_selector,
+                         on_event)
     res = sim.result()
 
+    stage("post")
     t = time.perf_counter()
     if settings.mask_mode == "gaps" and res.crack_roots.shape[0]:
         wid = post.widen_to(res, settings.max_gap * h)
@@ -251,6 +266,7 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
         surface, curl_h = c.positions, c.height
     timings["post"] = time.perf_counter() - t
 
+    stage("rasterize")
     t = time.perf_counter()
     sign = 1.0 if settings.normal_convention == "opengl" else -1.0
     draw = maps.surface_and_walls(L, res, surface, curl_h, walls, sign)
@@ -269,6 +285,7 @@ def bake(source: str | Path | LoadedMesh, out_dir: str | Path, *,
     neutral[maps.CH_NZ] = 1.0
     vals = textures.dilate(vals, cov, pad, background=neutral)
     timings["pad"] = time.perf_counter() - t
+    stage("write")
     t = time.perf_counter()
     files, ranges = write_maps(Path(out_dir), name, vals, settings, h, timings)
     timings["write"] = time.perf_counter() - t

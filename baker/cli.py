@@ -75,6 +75,52 @@ def _profile_convention(name: str) -> str:
         raise UsageError(f"--profile: {e}") from e
 
 
+class Progress:
+    """Progress for one bake: a tqdm bar on a terminal (stage, crack events and the
+    largest separation value v⁺ of the last event — the stress still to relieve), plain
+    log lines otherwise, nothing with ``--quiet``."""
+
+    LOG_EVERY = 500  #: events between plain log lines
+
+    def __init__(self, name: str, quiet: bool):
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self.name = name
+        self.bar = None
+        self.events = 0
+
+    def __call__(self, stage: str, info: dict) -> None:
+        if self.quiet:
+            return
+        if stage == "event":
+            ev = info["event"]
+            self.events += 1
+            if self.bar is not None:
+                self.bar.update(1)
+                if self.events % 20 == 0:
+                    self.bar.set_postfix_str(f"v+ {ev.value:.3f}")
+            elif self.events % self.LOG_EVERY == 0:
+                print(f"crackbake: {self.name}: {self.events} crack events "
+                      f"(v+ {ev.value:.3f})", file=sys.stderr, flush=True)
+            return
+        if self.tty:
+            if stage == "simulate":
+                from tqdm import tqdm
+
+                self.bar = tqdm(desc=f"{self.name}: simulate", unit=" events", file=sys.stderr,
+                                leave=False)
+            else:
+                self.close()
+                print(f"crackbake: {self.name}: {stage}", file=sys.stderr, flush=True)
+        else:
+            print(f"crackbake: {self.name}: {stage}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
 def write_frames(result, out: Path, name: str, n: int) -> list[Path]:
     """Time-lapse frames (Fig. 14): the crack mask with only the cracks born by frame k
     (crack age ≤ k / n), as 8-bit PNGs."""
@@ -113,8 +159,13 @@ def cmd_bake(args) -> int:
     work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=dest.parent))
     try:
         _log(args, f"crackbake: baking {name} with preset {preset.name} (seed {args.seed})")
-        res = bake(mesh, work / "maps", passes=preset.passes(), settings=preset.bake_settings(),
-                   seed=args.seed, name=name, fixed_selector=preset.fixed_selector())
+        prog = Progress(name, args.quiet)
+        try:
+            res = bake(mesh, work / "maps", passes=preset.passes(),
+                       settings=preset.bake_settings(), seed=args.seed, name=name,
+                       fixed_selector=preset.fixed_selector(), progress=prog)
+        finally:
+            prog.close()
         _log(args, f"crackbake: {res.sim.n_events} crack events, "
                    f"{res.sim.crack_roots.shape[0]} crack edges; exporting {', '.join(formats)}")
         ex = export_asset(res, work, formats=formats, profile=args.profile or "khronos",

@@ -118,7 +118,7 @@ def test_rerun_skips_and_changed_override_rebakes_only_that_entry(first, tmp_pat
         assert intact(d / "out" / e["dest"])
     # the untouched jobs' files are byte-identical; a damaged output is re-baked
     snap3 = snapshot(d / "out")
-    assert {k: v for k, v in snap3.items() if not k.endswith("/tile/" + k.split("/")[-1])} == \
+    assert {k: v for k, v in snap3.items() if "/tile/" not in k} == \
         {k: v for k, v in snap.items() if "/tile/" not in k}
     victim = d / "out" / "mud" / "mud" / "mud_Normal.png"
     victim.write_bytes(b"damaged")
@@ -157,13 +157,14 @@ def test_sigkill_mid_run_then_rerun_completes(first):
     # what a kill leaves: complete destinations, hidden temp folders, nothing partial
     for dest in out.glob("*/[!.]*"):
         assert intact(dest), dest
+    print("left by the kill:", [p.name for p in hidden_dirs(out)])
     rep = run_batch(d / "killed.toml")
     assert rep.failed == 0 and rep.baked + rep.skipped == 4
     assert rep.skipped >= 1 and rep.baked >= 1
     assert not hidden_dirs(out)
     for e in rep.entries:
         assert intact(out / e["dest"])
-    assert snapshot(out) == {k: v for k, v in snap.items() if not k.startswith("corrupt")}
+    assert snapshot(out) == snap  # the corrupt entry never wrote anything
 
 
 def test_manifest_errors_name_the_file_and_key(tmp_path):

@@ -77,3 +77,13 @@ def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "baker.cli", "presets"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0 and "mud" in r.stdout
+
+
+def test_progress_lines_when_not_a_terminal_and_quiet_silences(tmp_path, capsys):
+    egl_or_skip()
+    assert main(["bake", "--out", str(tmp_path / "a"), *TINY[:-1]]) == 0
+    err = capsys.readouterr().err
+    for stage in ("load", "unwrap", "simulate", "post", "rasterize", "write"):
+        assert f"mud: {stage}" in err
+    assert main(["bake", "--out", str(tmp_path / "b"), *TINY]) == 0
+    assert capsys.readouterr().err == ""
