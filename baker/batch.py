@@ -39,7 +39,6 @@ import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 JOB_FILE = ".crackbake-job.json"
 JOB_FORMAT = "crackbake.batch-job/1"
@@ -70,16 +69,18 @@ class BatchReport:
 # --------------------------------------------------------------------------- one bake
 
 def bake_to_dest(source, preset, formats=("glb",), profile: str = "khronos", seed: int = 1,
-                 dest=None, *, name: str | None = None, log=None) -> dict:
+                 dest=None, *, name: str | None = None, log=None, frames: int = 0,
+                 progress=None) -> dict:
     """Bake one asset with ``preset`` and export it into ``dest`` (the steps of
     ``crackbake bake``): ``source`` is a :class:`baker.load.LoadedMesh`, a mesh file path,
     or None for the preset's built-in asset.  The work happens in a hidden temporary
     folder beside ``dest``, renamed into place when complete; a previous ``dest`` is first
     renamed aside (hidden) so that ``dest`` is never partial.  Returns a summary dict
-    (``name``, ``manifest`` file name, ``assets``, ``crack_events``, ``crack_edges``,
-    ``warnings``)."""
+    (``name``, ``manifest`` file name, ``assets``, ``frames``, ``crack_events``,
+    ``crack_edges``, ``warnings``, ``timings``).  ``frames`` > 0 also writes that many
+    time-lapse frames; ``progress`` is handed to :func:`baker.bake.bake`."""
     from .bake import bake
-    from .export import export_asset
+    from .export import export_asset, write_frames
     from .load import load_mesh
     from .presets import build_asset
 
@@ -98,11 +99,12 @@ def bake_to_dest(source, preset, formats=("glb",), profile: str = "khronos", see
             log(f"baking {name} with preset {preset.name} (seed {seed})")
         settings = preset.bake_settings()
         res = bake(mesh, work / "maps", passes=preset.passes(), settings=settings, seed=seed,
-                   name=name, fixed_selector=preset.fixed_selector())
+                   name=name, fixed_selector=preset.fixed_selector(), progress=progress)
         ex = export_asset(res, work, formats=list(formats), profile=profile,
                           colors=preset.colors(), preset=preset.name, seed=seed, name=name,
                           base_color_texture=mesh.base_color_texture if settings.keep_uvs
                           else None)
+        written = write_frames(res, work, name, frames) if frames else []
         shutil.rmtree(work / "maps")  # the maps the assets use were copied beside them
         old = None
         if dest.exists():
@@ -116,8 +118,9 @@ def bake_to_dest(source, preset, formats=("glb",), profile: str = "khronos", see
         shutil.rmtree(old, ignore_errors=True)
     return {"name": name, "manifest": ex.manifest.name,
             "assets": {k: Path(v).name for k, v in ex.assets.items()},
-            "crack_events": int(res.sim.n_events),
-            "crack_edges": int(res.sim.crack_roots.shape[0]), "warnings": list(res.warnings)}
+            "frames": [p.name for p in written], "crack_events": int(res.sim.n_events),
+            "crack_edges": int(res.sim.crack_roots.shape[0]), "warnings": list(res.warnings),
+            "timings": {k: round(v, 4) for k, v in res.timings.items()}}
 
 
 # --------------------------------------------------------------------------- manifest
@@ -344,7 +347,7 @@ def _lock(out: Path):
         import fcntl
     except ImportError:  # pragma: no cover — not POSIX
         return None
-    fh = open(out / LOCK_NAME, "a+")
+    fh = open(out / LOCK_NAME, "a+")  # noqa: SIM115 — held for the whole run
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

@@ -4,6 +4,8 @@ and :mod:`baker.presets`.
     crackbake bake [INPUT] --preset NAME --out DIR [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs]
                    [--faces N] [--frames N] [--json] [--quiet] [--debug]
+    crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
+    crackbake preview FILE [-o preview.png] [--size N] [--views N]
     crackbake presets [NAME]
     crackbake validate FILE …
 
@@ -17,10 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 import sys
-import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -121,80 +120,76 @@ class Progress:
             self.bar = None
 
 
-def write_frames(result, out: Path, name: str, n: int) -> list[Path]:
-    """Time-lapse frames (Fig. 14): the crack mask with only the cracks born by frame k
-    (crack age ≤ k / n), as 8-bit PNGs."""
-    from . import textures
-
-    mask = textures.read_image(result.files["crack_mask"])[0][..., 0]
-    age = textures.read_image(result.files["crack_age"])[0][..., 0]
-    paths = []
-    for k in range(1, n + 1):
-        p = out / f"{name}_frame_{k:03d}.png"
-        textures.write_png8(p, (mask * (age <= k / n + 1e-6))[..., None], "linear")
-        paths.append(p)
-    return paths
-
-
 def cmd_bake(args) -> int:
-    from .bake import bake
-    from .export import export_asset
-    from .load import InputError, load_mesh
+    from .batch import bake_to_dest
+    from .load import load_mesh
 
     formats = _formats(args.format)
     preset = _preset(args)
     t0 = time.perf_counter()
-    try:
-        if args.input:
-            mesh = load_mesh(args.input)
-        else:
-            from .presets import build_asset
+    mesh = load_mesh(args.input) if args.input else None  # InputError: the asset failed
+    name = mesh.name if mesh is not None else None
+    from .presets import build_asset
 
-            mesh = build_asset(preset)
-    except InputError as e:
-        raise _AssetFailure(str(e)) from e
-    name = mesh.name
-    dest = Path(args.out) / name
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=dest.parent))
+    mesh = mesh if mesh is not None else build_asset(preset)
+    dest = Path(args.out) / mesh.name
+    _log(args, f"crackbake: baking {mesh.name} with preset {preset.name} (seed {args.seed})")
+    prog = Progress(mesh.name, args.quiet)
     try:
-        _log(args, f"crackbake: baking {name} with preset {preset.name} (seed {args.seed})")
-        prog = Progress(name, args.quiet)
-        try:
-            res = bake(mesh, work / "maps", passes=preset.passes(),
-                       settings=preset.bake_settings(), seed=args.seed, name=name,
-                       fixed_selector=preset.fixed_selector(), progress=prog)
-        finally:
-            prog.close()
-        _log(args, f"crackbake: {res.sim.n_events} crack events, "
-                   f"{res.sim.crack_roots.shape[0]} crack edges; exporting {', '.join(formats)}")
-        ex = export_asset(res, work, formats=formats, profile=args.profile or "khronos",
-                          colors=preset.colors(), preset=preset.name, seed=args.seed, name=name,
-                          base_color_texture=mesh.base_color_texture if
-                          preset.bake_settings().keep_uvs else None)
-        frames = write_frames(res, work, name, args.frames) if args.frames else []
-        shutil.rmtree(work / "maps")  # the maps the assets use were copied beside them
-        if dest.exists():
-            shutil.rmtree(dest)
-        os.replace(work, dest)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-    summary = {"asset": name, "preset": preset.name, "seed": args.seed, "out": str(dest),
-               "assets": {k: str(dest / Path(v).name) for k, v in ex.assets.items()},
-               "manifest": str(dest / ex.manifest.name), "cracks": str(dest / ex.cracks.name),
-               "frames": [str(dest / p.name) for p in frames],
-               "crack_events": int(res.sim.n_events),
-               "crack_edges": int(res.sim.crack_roots.shape[0]),
-               "warnings": list(res.warnings), "seconds": round(time.perf_counter() - t0, 3),
-               "timings": {k: round(v, 4) for k, v in res.timings.items()}}
+        done = bake_to_dest(mesh, preset, formats, args.profile or "khronos", args.seed, dest,
+                            name=name, frames=args.frames, progress=prog)
+    finally:
+        prog.close()
+    summary = {"asset": done["name"], "preset": preset.name, "seed": args.seed,
+               "out": str(dest), "assets": {k: str(dest / v) for k, v in done["assets"].items()},
+               "manifest": str(dest / done["manifest"]),
+               "cracks": str(dest / f"{done['name']}_cracks.json"),
+               "frames": [str(dest / f) for f in done["frames"]],
+               "crack_events": done["crack_events"], "crack_edges": done["crack_edges"],
+               "warnings": done["warnings"], "seconds": round(time.perf_counter() - t0, 3),
+               "timings": done["timings"]}
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        _log(args, f"crackbake: wrote {dest} in {summary['seconds']:.1f} s")
-    for w in res.warnings:
+        _log(args, f"crackbake: {done['crack_events']} crack events, {done['crack_edges']} "
+                   f"crack edges; wrote {dest} in {summary['seconds']:.1f} s")
+    for w in done["warnings"]:
         _log(args, f"crackbake: warning: {w}")
     return EXIT_OK
+
+
+def cmd_preview(args) -> int:
+    from .preview import PreviewError, render_preview
+
+    try:
+        out = render_preview(args.file, args.output, size=args.size, views=args.views)
+    except PreviewError as e:
+        raise _Failed(str(e)) from e
+    _log(args, f"crackbake: wrote {out}")
+    return EXIT_OK
+
+
+class _Failed(Exception):
+    """The command failed on its input (exit code 1)."""
+
+
+def cmd_batch(args) -> int:
+    from .batch import ManifestError, run_batch
+
+    if args.jobs < 1:
+        raise UsageError(f"--jobs: expected ≥ 1, got {args.jobs}")
+    try:
+        rep = run_batch(args.manifest, jobs=args.jobs, quiet=args.quiet, out=args.out)
+    except ManifestError as e:
+        raise UsageError(str(e)) from e
+    line = (f"crackbake: batch: {rep.baked} baked, {rep.skipped} skipped, {rep.failed} failed; "
+            f"report {rep.report_path}")
+    if args.json:
+        print(json.dumps({"baked": rep.baked, "skipped": rep.skipped, "failed": rep.failed,
+                          "report": str(rep.report_path)}, sort_keys=True))
+    else:
+        _log(args, line)
+    return EXIT_FAILED if rep.failed else EXIT_OK
 
 
 def cmd_presets(args) -> int:
@@ -243,10 +238,6 @@ def cmd_validate(args) -> int:
     return EXIT_FAILED if failed else EXIT_OK
 
 
-class _AssetFailure(Exception):
-    """An asset could not be baked (exit code 1)."""
-
-
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="crackbake", description="Procedural crack maps and "
                                  "assets (Iben & O'Brien 2009).")
@@ -272,6 +263,22 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("presets", help="list presets, or print one fully resolved")
     p.add_argument("name", nargs="?")
     p.set_defaults(func=cmd_presets)
+    m = sub.add_parser("batch", help="bake many assets × presets from a manifest (resumable)")
+    m.add_argument("manifest", help="batch manifest (TOML)")
+    m.add_argument("--jobs", type=int, default=1, help="parallel jobs (processes)")
+    m.add_argument("--out", help="output tree (default: the manifest's `out`)")
+    m.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+    m.add_argument("--quiet", action="store_true")
+    m.add_argument("--debug", action="store_true", help="show tracebacks")
+    m.set_defaults(func=cmd_batch)
+    pv = sub.add_parser("preview", help="render a baked asset (glb, gltf, usd) from a few views")
+    pv.add_argument("file")
+    pv.add_argument("-o", "--output", default="preview.png")
+    pv.add_argument("--size", type=int, default=512, help="height of each view in pixels")
+    pv.add_argument("--views", type=int, default=4)
+    pv.add_argument("--quiet", action="store_true")
+    pv.add_argument("--debug", action="store_true", help="show tracebacks")
+    pv.set_defaults(func=cmd_preview)
     v = sub.add_parser("validate", help="run the glTF and USD validators")
     v.add_argument("files", nargs="+")
     v.set_defaults(func=cmd_validate)

@@ -104,3 +104,18 @@ def export_asset(result, out_dir, *, formats: Sequence[str] = ("glb",), profile:
                               tool_version=extras["tool_version"],
                               extra={"profile": prof.name, "formats": list(formats)})
     return ExportResult(assets, files, manifest, cracks)
+
+
+def write_frames(result, out: Path, name: str, n: int) -> list[Path]:
+    """Time-lapse frames (Fig. 14): the crack mask with only the cracks born by frame k
+    (crack age ≤ k / n), as 8-bit PNGs."""
+    from . import textures
+
+    mask = textures.read_image(result.files["crack_mask"])[0][..., 0]
+    age = textures.read_image(result.files["crack_age"])[0][..., 0]
+    paths = []
+    for k in range(1, n + 1):
+        p = out / f"{name}_frame_{k:03d}.png"
+        textures.write_png8(p, (mask * (age <= k / n + 1e-6))[..., None], "linear")
+        paths.append(p)
+    return paths

@@ -825,10 +825,7 @@ def _upload(ctx, tex: _Texture | None, fallback) -> object:
     t.repeat_x = t.repeat_y = True
     t.build_mipmaps()
     t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-    try:
-        t.anisotropy = 8.0
-    except Exception:  # pragma: no cover - anisotropic filtering is optional
-        pass
+    t.anisotropy = 8.0   # moderngl clamps to the GL's maximum
     return t
 
 

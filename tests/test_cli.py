@@ -87,3 +87,25 @@ def test_progress_lines_when_not_a_terminal_and_quiet_silences(tmp_path, capsys)
         assert f"mud: {stage}" in err
     assert main(["bake", "--out", str(tmp_path / "b"), *TINY]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_batch_and_preview_commands(tmp_path, capsys):
+    egl_or_skip()
+    man = tmp_path / "batch.toml"
+    man.write_text('out = "tree"\n[[asset]]\npresets = ["mud"]\n'
+                   'set = ["bake.resolution=64", "bake.sim_triangles=1500", "bake.supersample=1"]\n'
+                   '[[asset]]\ninput = "missing.obj"\npresets = ["mud"]\n')
+    assert main(["batch", str(man), "--json", "--quiet"]) == 1  # one asset failed
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["baked"] == 1 and rep["failed"] == 1
+    assert main(["batch", str(man), "--json", "--quiet"]) == 1
+    assert json.loads(capsys.readouterr().out)["skipped"] == 1
+    glb = next((tmp_path / "tree").rglob("*.glb"))
+    out = tmp_path / "preview.png"
+    assert main(["preview", str(glb), "-o", str(out), "--size", "64", "--views", "2",
+                 "--quiet"]) == 0
+    assert out.exists()
+    assert main(["preview", str(tmp_path / "nope.glb"), "-o", str(out), "--quiet"]) == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text("oops = 1\n")
+    assert main(["batch", str(bad), "--quiet"]) == 2

@@ -55,9 +55,16 @@ def _render(src, out, **kw) -> np.ndarray:
     return pixels
 
 
+def _background(img: np.ndarray) -> np.ndarray:
+    bg = img[0, 0]
+    expected = np.round(encode_srgb(np.array(BACKGROUND)) * 255.0) / 255.0
+    assert np.allclose(bg, expected, atol=0.25 / 255.0), (bg, expected)
+    return bg
+
+
 def _model_mask(img: np.ndarray) -> np.ndarray:
-    bg = np.round(encode_srgb(np.array(BACKGROUND)) * 255.0) / 255.0
-    return np.any(np.abs(img - bg) > 1.5 / 255.0, axis=2)
+    """Pixels that differ from the (constant) background colour."""
+    return np.any(img != _background(img), axis=2)
 
 
 def _luminance(img: np.ndarray) -> np.ndarray:
@@ -70,13 +77,13 @@ def test_preview_shows_the_lit_model(asset, fmt):
     img = _render(ex.assets[fmt], tmp / f"{fmt}.png", size=SIZE, views=VIEWS)
     assert img.shape == (SIZE, SIZE * VIEWS, 3)
     mask = _model_mask(img)
-    bg = np.round(encode_srgb(np.array(BACKGROUND)) * 255.0) / 255.0
-    assert np.all(img[~mask] == bg.astype(np.float32)), "background is not constant"
+    # the background is one constant colour: the whole frame of every view is background
+    assert not mask[[0, -1]].any() and not mask[:, [0, -1]].any()
     lum = _luminance(img)
     for k in range(VIEWS):
         view = mask[:, k * SIZE:(k + 1) * SIZE]
         assert 0.35 < view.mean() < 0.95, f"view {k}: model covers {view.mean():.2f}"
-        assert not view[0].any() and not view[-1].any(), f"view {k}: model touches the edge"
+        assert not view[:, [0, -1]].any(), f"view {k}: model touches the edge"
         lit = lum[:, k * SIZE:(k + 1) * SIZE][view]
         assert np.percentile(lit, 95) - np.percentile(lit, 5) > 0.2, "flat shading"
 
@@ -122,7 +129,9 @@ def test_cracks_are_visible(asset):
     assert (_model_mask(real) == _model_mask(smooth)).mean() > 0.99   # same silhouette
     lr, ls = _luminance(real)[model], _luminance(smooth)[model]
     dark = 0.6 * np.median(ls)
-    assert (lr < dark).mean() > (ls < dark).mean() + 0.02
+    print(f"dark fraction {(lr < dark).mean():.3f} vs {(ls < dark).mean():.3f}, "
+          f"mean {lr.mean():.3f} vs {ls.mean():.3f}, max excess {(lr - ls).max():.3f}")
+    assert (lr < dark).mean() > 2.0 * (ls < dark).mean() + 0.015
     assert lr.mean() < ls.mean() - 0.01
     assert np.all(lr <= ls + 0.1), "cracks should only darken"  # approx.: same lighting
 

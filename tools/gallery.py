@@ -1,0 +1,47 @@
+"""Bake every preset on its built-in asset and write one preview image per preset.
+
+    python tools/gallery.py [--out docs/gallery] [--size 160] [--quick]
+
+The previews (``<preset>.png``, 2 views each, small so they can be committed) are what the
+README's gallery shows.  Baking uses each preset's own settings (``--quick`` shrinks them
+for a smoke test).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from baker.batch import bake_to_dest  # noqa: E402
+from baker.presets import apply_overrides, list_presets  # noqa: E402
+from baker.preview import render_preview  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "gallery"))
+    ap.add_argument("--size", type=int, default=160)
+    ap.add_argument("--quick", action="store_true", help="tiny bakes (smoke test)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tiny = ["bake.resolution=128", "bake.sim_triangles=2000", "bake.supersample=1"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, _ in list_presets():
+            t = time.perf_counter()
+            preset = apply_overrides(name, tiny if a.quick else [])
+            dest = Path(tmp) / name
+            done = bake_to_dest(None, preset, ("glb",), "khronos", 1, dest)
+            render_preview(dest / done["assets"]["glb"], out / f"{name}.png", size=a.size,
+                           views=2)
+            print(f"{name}_s: {time.perf_counter() - t:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
