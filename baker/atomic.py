@@ -15,7 +15,9 @@ def _umask() -> int:
     return mask
 
 
-def _replace_via_temp(dest: Path, fill) -> None:
+def replace_via_temp(dest: Path, fill) -> None:
+    """Call ``fill(tmp_path)`` to write a temporary file beside ``dest``, then rename it
+    over ``dest``; the temporary file is removed if anything fails."""
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     os.close(fd)
     try:
@@ -38,7 +40,7 @@ def write_bytes(path, data: bytes) -> Path:
         with open(tmp, "wb") as fh:
             fh.write(data)
 
-    _replace_via_temp(path, fill)
+    replace_via_temp(path, fill)
     return path
 
 
@@ -50,5 +52,5 @@ def write_text(path, text: str) -> Path:
 def copy_file(src, dest) -> Path:
     """Atomically copy ``src`` to ``dest``."""
     dest = Path(dest)
-    _replace_via_temp(dest, lambda tmp: shutil.copyfile(src, tmp))
+    replace_via_temp(dest, lambda tmp: shutil.copyfile(src, tmp))
     return dest

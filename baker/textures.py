@@ -43,11 +43,11 @@ as given.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import replace_via_temp
 
 #: Padding at the reference size: 16 texels at 2048² (CONVENTIONS.md, "padding").
 PADDING_AT_2048 = 16
@@ -183,9 +183,8 @@ def _write(path, pixels: np.ndarray, fmt: str, oiio_type_name: str, oiio_colorsp
     spec.attribute("oiio:UnassociatedAlpha", 1)
     for key, value in (extra or {}).items():
         spec.attribute(key, value)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
+
+    def fill(tmp):
         out = oiio.ImageOutput.create(fmt)
         if out is None:
             raise OSError(f"{path}: OpenImageIO has no {fmt} writer: {oiio.geterror()}")
@@ -197,16 +196,8 @@ def _write(path, pixels: np.ndarray, fmt: str, oiio_type_name: str, oiio_colorsp
             ok, err = False, out.geterror()
         if not ok:
             raise OSError(f"{path}: writing the {fmt} image failed: {err}")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)         # mkstemp's 0600 is not what a writer should leave
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+
+    replace_via_temp(path if str(path.parent) else folder / path.name, fill)
 
 
 def write_png8(path, array, colorspace: str) -> None:
