@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import egl_or_skip
 
 from baker import bake as bake_mod
 from baker import maps, raster
@@ -18,13 +19,6 @@ from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives
 from sim.crack import CrackPolicy, crack_node
 
 MUD = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
-
-
-def egl_or_skip():
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover - depends on the machine
-        pytest.skip(str(e))
 
 
 def plane_L(cells: int):

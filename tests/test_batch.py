@@ -13,14 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from baker import raster
 from baker.batch import JOB_FILE, ManifestError, run_batch
 from baker.records import sha256
 
-try:
-    raster.gl_context()
-except raster.EGLUnavailable as _e:  # pragma: no cover
-    pytest.skip(str(_e), allow_module_level=True)
+pytestmark = pytest.mark.usefixtures("gl")  # every test bakes through a real EGL context
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = '["bake.resolution=64", "bake.sim_triangles=1500", "bake.supersample=1"]'

@@ -7,20 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from conftest import egl_or_skip
 
-from baker import raster
 from baker.cli import main
 
 TINY = ["--set", "bake.resolution=64", "--set", "bake.sim_triangles=1500",
         "--set", "bake.supersample=1", "--quiet"]
-
-
-def egl_or_skip():
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover
-        pytest.skip(str(e))
 
 
 def test_bake_builtin_asset_json_summary(tmp_path, capsys):

@@ -12,8 +12,8 @@ import subprocess
 import time
 
 import pytest
+from conftest import egl_or_skip
 
-from baker import raster
 from baker.bake import BakeSettings, bake
 from baker.export import export_asset
 from baker.load import load_mesh_arrays
@@ -50,10 +50,7 @@ func _init():
 
 @pytest.mark.skipif(GODOT is None, reason="godot3-server is not installed (.ci/run installs it)")
 def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover
-        pytest.skip(str(e))
+    egl_or_skip()
     pos, faces = primitives.plane(8, jitter=0.0)
     res = bake(load_mesh_arrays(pos, faces, name="tile"), tmp_path / "bake",
                passes=[(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])],

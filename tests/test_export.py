@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import egl_or_skip
 
-from baker import raster
 from baker.bake import BakeSettings, bake
 from baker.export import export_asset
 from baker.load import load_mesh_arrays
@@ -21,10 +21,7 @@ MUD = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
 
 @pytest.fixture(scope="module")
 def baked(tmp_path_factory):
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover
-        pytest.skip(str(e))
+    egl_or_skip()
     pos, faces = primitives.plane(8, jitter=0.0)  # an open tile: free boundaries
     out = tmp_path_factory.mktemp("tile")
     s = BakeSettings(resolution=128, supersample=2, sim_triangles=3000, output_faces=None)
@@ -125,10 +122,7 @@ def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path):
     fuze = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "fuze.obj"
     if not fuze.exists():
         pytest.skip("../shared/meshes is absent (a fresh clone has no shared folder)")
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover
-        pytest.skip(str(e))
+    egl_or_skip()
     from baker.load import load_mesh
 
     mesh = load_mesh(fuze)

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import egl_or_skip
 
 from baker import presets as P
-from baker import raster
 from baker.bake import bake
 from baker.presets import (
     PresetError,
@@ -196,15 +196,6 @@ def test_bad_override_errors(item, key):
     assert "presets/mud.toml" in str(info.value) and f": {key}" in str(info.value)
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from baker import raster
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as exc:  # pragma: no cover - depends on the machine
-        pytest.skip(f"EGLUnavailable: {exc}")
-
-
 @pytest.mark.parametrize("name", BUILTIN)
 def test_every_preset_bakes_at_a_tiny_size(gl, name, tmp_path):
     import OpenImageIO as oiio
@@ -224,10 +215,7 @@ def test_image_stress_first_pass_cracks_the_dark_letters(tmp_path):
     """Fig. 9 through the whole baker: pass 0's stress comes from the shipped image (the
     word in a band across the middle, sampled through the output atlas), so its cracks lie
     in that band; pass 1 (reset, inverted image) cracks the surroundings."""
-    try:
-        raster.gl_context()
-    except raster.EGLUnavailable as e:  # pragma: no cover
-        pytest.skip(str(e))
+    egl_or_skip()
     from baker.image_weights import face_weights, read_grayscale
     from baker.package import crack_curves
 

@@ -12,21 +12,11 @@ import shutil
 import numpy as np
 import pytest
 
-from baker import raster
 from baker.preview import BACKGROUND, PreviewError, encode_srgb, render_preview
-from baker.raster import EGLUnavailable
 from baker.textures import read_image, write_png8
 
 SIZE = 96
 VIEWS = 3
-
-
-@pytest.fixture(scope="module")
-def gl():
-    try:
-        return raster.gl_context()
-    except EGLUnavailable as exc:
-        pytest.skip(str(exc))
 
 
 @pytest.fixture(scope="module")

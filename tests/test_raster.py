@@ -19,14 +19,6 @@ from baker.raster import EGLUnavailable, rasterize, rasterize_lines
 from baker.textures import dilate, padding_for, read_image, write_exr, write_png8, write_png16
 
 
-@pytest.fixture(scope="module")
-def gl():
-    try:
-        return raster.gl_context()
-    except EGLUnavailable as exc:
-        pytest.skip(str(exc))
-
-
 QUAD_UV = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 QUAD_FACES = np.array([[0, 1, 2], [0, 2, 3]])
 
