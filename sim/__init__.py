@@ -11,7 +11,8 @@ Modules: :mod:`sim.mesh` (the cracking mesh), :mod:`sim.geometry` (frames, β),
 :mod:`sim.relax` (Eqs. 1, 4–9), :mod:`sim.separation` (Eq. 3), :mod:`sim.crack` (§4.3),
 :mod:`sim.simulate` (the loop, §3.1), :mod:`sim.fields` (§4.2), :mod:`sim.curvature`,
 :mod:`sim.boundary` (fixed-boundary selectors), :mod:`sim.finish` and :mod:`sim.post`
-(§5), :mod:`sim.timelapse` (Fig. 14).
+(§5), :mod:`sim.timelapse` (Fig. 14), :mod:`sim.network` (statistics of a crack network:
+orientation moments, tortuosity, junction angles — the claims as numbers).
 """
 
 from . import boundary, post, primitives
