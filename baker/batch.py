@@ -79,9 +79,9 @@ def bake_to_dest(source, preset, formats=("glb",), profile: str = "khronos", see
     (``name``, ``manifest`` file name, ``assets``, ``frames``, ``crack_events``,
     ``crack_edges``, ``warnings``, ``timings``).  ``frames`` > 0 also writes that many
     time-lapse frames; ``progress`` is handed to :func:`baker.bake.bake`."""
-    from .bake import bake
     from .export import export_asset, write_frames
-    from .load import load_mesh
+    from .pipeline.bake import bake
+    from .pipeline.load import load_mesh
     from .presets import build_asset
 
     if source is None:
@@ -197,7 +197,7 @@ def _hash(doc: dict) -> str:
 
 
 def _one_line(e: BaseException) -> str:
-    from .load import InputError
+    from .pipeline.load import InputError
     from .presets import PresetError
 
     text = " ".join(str(e).split())
@@ -211,8 +211,8 @@ def _plan(man: dict, base: Path, out: Path) -> list[dict]:
     bad name, duplicate destination) carries its ``error``."""
     from . import presets as P
     from .export import tool_version
+    from .formats.records import sha256
     from .profiles import get_profile
-    from .records import sha256
 
     version = tool_version()
     profile = man["profile"] or "khronos"
@@ -273,7 +273,7 @@ def _plan(man: dict, base: Path, out: Path) -> list[dict]:
 def _outputs(dest: Path, manifest_name: str, verify: bool) -> list[dict] | None:
     """The files of the asset manifest (path relative to ``dest``, role, sha256); None
     when ``verify`` and some file is missing or differs."""
-    from .records import sha256
+    from .formats.records import sha256
 
     try:
         doc = json.loads((dest / manifest_name).read_text(encoding="utf-8"))
@@ -307,7 +307,7 @@ def _complete_job(dest: Path, h: str) -> dict | None:
 def _run_job(job: dict) -> dict:
     """Run one job (in this process or a worker): bake, rename into place, write the job
     file last.  Never raises for a failed bake: returns ``{"error": one line}``."""
-    from .atomic import write_text
+    from .formats.atomic import write_text
 
     t0 = time.perf_counter()
     try:
@@ -368,8 +368,8 @@ def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True,
     Raises :class:`ManifestError` for an unreadable or invalid manifest; a failing job is
     recorded in the report, never raised.
     """
-    from .atomic import write_text
     from .export import tool_version
+    from .formats.atomic import write_text
 
     if not _int(jobs) or jobs < 1:
         raise ManifestError(f"jobs: expected an integer ≥ 1, got {jobs!r}")

@@ -122,7 +122,7 @@ class Progress:
 
 def cmd_bake(args) -> int:
     from .batch import bake_to_dest
-    from .load import load_mesh
+    from .pipeline.load import load_mesh
 
     formats = _formats(args.format)
     preset = _preset(args)
@@ -159,7 +159,7 @@ def cmd_bake(args) -> int:
 
 
 def cmd_preview(args) -> int:
-    from .preview import PreviewError, render_preview
+    from .app.preview import PreviewError, render_preview
 
     try:
         out = render_preview(args.file, args.output, size=args.size, views=args.views)
@@ -207,6 +207,12 @@ def cmd_presets(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    if args.install:
+        from .formats.gltf_validate import install_validator
+
+        print(f"crackbake: glTF validator installed in {install_validator()}")
+    elif not args.files:
+        raise UsageError("validate: expected FILE … or --install")
     failed = 0
     for f in args.files:
         p = Path(f)
@@ -216,13 +222,13 @@ def cmd_validate(args) -> int:
             failed += 1
             continue
         if suffix in (".glb", ".gltf"):
-            from .validate_gltf import validate_gltf
+            from .formats.gltf_validate import validate_gltf
 
             rep = validate_gltf(p)
             ok = rep.errors == 0
             line = f"{p}: glTF {rep.errors} errors, {rep.warnings} warnings"
         elif suffix in (".usda", ".usdc", ".usd", ".usdz"):
-            from .validate_usd import validate_usd
+            from .formats.usd_validate import validate_usd
 
             rep = validate_usd(p)
             ok = not rep.errors
@@ -280,7 +286,9 @@ def parser() -> argparse.ArgumentParser:
     pv.add_argument("--debug", action="store_true", help="show tracebacks")
     pv.set_defaults(func=cmd_preview)
     v = sub.add_parser("validate", help="run the glTF and USD validators")
-    v.add_argument("files", nargs="+")
+    v.add_argument("files", nargs="*")
+    v.add_argument("--install", action="store_true",
+                   help="install the pinned Khronos glTF validator into the user cache (npm)")
     v.set_defaults(func=cmd_validate)
     return ap
 

@@ -14,9 +14,9 @@ from typing import Sequence
 
 import numpy as np
 
+from .formats.records import write_cracks_json, write_manifest
 from .package import MaterialColors, from_bake
 from .profiles import get_profile
-from .records import write_cracks_json, write_manifest
 
 FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
 
@@ -51,7 +51,7 @@ def texture_array(texture) -> np.ndarray | None:
     files are read with OpenImageIO (sRGB values in [0, 1])."""
     if texture is None or isinstance(texture, np.ndarray):
         return texture
-    from .textures import read_image
+    from .formats.images import read_image
 
     return read_image(texture)[0]
 
@@ -86,11 +86,11 @@ def export_asset(result, out_dir, *, formats: Sequence[str] = ("glb",), profile:
     for fmt in formats:
         target = out / f"{pkg.name}.{fmt}"
         if fmt in ("glb", "gltf"):
-            from .export_gltf import write_gltf
+            from .formats.gltf_write import write_gltf
 
             written = write_gltf(pkg, target)
         else:
-            from .export_usd import write_usd
+            from .formats.usd_write import write_usd
 
             written = write_usd(pkg, target)
         assets[fmt] = target
@@ -109,7 +109,7 @@ def export_asset(result, out_dir, *, formats: Sequence[str] = ("glb",), profile:
 def write_frames(result, out: Path, name: str, n: int) -> list[Path]:
     """Time-lapse frames (Fig. 14): the crack mask with only the cracks born by frame k
     (crack age ≤ k / n), as 8-bit PNGs."""
-    from . import textures
+    from .formats import images as textures
 
     mask = textures.read_image(result.files["crack_mask"])[0][..., 0]
     age = textures.read_image(result.files["crack_age"])[0][..., 0]

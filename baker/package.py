@@ -158,8 +158,8 @@ def from_bake(result, out_dir, *, profile=None, colors: MaterialColors = Materia
     ``profile`` (:mod:`baker.profiles`, default Khronos) in ``out_dir``; the normal map is
     the bake's own, copied to the profile's name; the raw data maps are the bake's files.
     """
-    from . import textures
-    from .atomic import copy_file
+    from .formats import images as textures
+    from .formats.atomic import copy_file
     from .profiles import PROFILES
 
     profile = profile or PROFILES["khronos"]

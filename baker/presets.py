@@ -53,9 +53,9 @@ from sim.fields import (
     UniformShrinkage,
 )
 
-from .bake import BakeSettings
-from .image_weights import ImageStress
 from .package import MaterialColors
+from .pipeline.bake import BakeSettings
+from .pipeline.fields import ImageStress
 
 PRESET_DIR = Path(__file__).resolve().parents[1] / "presets"
 REPO_ROOT = PRESET_DIR.parent
@@ -609,7 +609,7 @@ def build_asset(preset: Preset):
     """The preset's procedural default asset as a :class:`baker.load.LoadedMesh`."""
     from sim import primitives
 
-    from .load import load_mesh_arrays
+    from .pipeline.load import load_mesh_arrays
 
     a = preset.asset
     if a.kind in ("plane", "bump", "log"):

@@ -1,10 +1,19 @@
-"""Shared test fixtures."""
+"""Shared test fixtures and helpers (imported by the tests as ``conftest``)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from baker import raster
+from baker.pipeline import raster
+
+#: The repository root.
+REPO = Path(__file__).resolve().parents[1]
+#: Real meshes made elsewhere (../shared/meshes, see its README); absent in a fresh clone.
+MESHES = REPO.parent / "shared" / "meshes"
+#: Meshes that broke the code once, each with a test named after the bug (tests/data/README.md).
+DATA = REPO / "tests" / "data"
 
 
 def egl_or_skip():
@@ -15,7 +24,23 @@ def egl_or_skip():
         pytest.skip(str(exc))
 
 
+def shared_mesh(name: str) -> Path:
+    """``../shared/meshes/<name>``, or skip the test when the folder is absent."""
+    path = MESHES / name
+    if not path.exists():
+        pytest.skip(f"{path} is absent (../shared/meshes is not in a fresh clone)")
+    return path
+
+
 @pytest.fixture(scope="session")
 def gl():
     """A real moderngl EGL context (skips when none can be made)."""
     return egl_or_skip()
+
+
+@pytest.fixture(scope="session")
+def meshes() -> Path:
+    """The ../shared/meshes folder (skips when absent)."""
+    if not MESHES.is_dir():
+        pytest.skip(f"test meshes not found at {MESHES} (../shared/meshes is not in a fresh clone)")
+    return MESHES

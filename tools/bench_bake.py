@@ -24,9 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baker import raster  # noqa: E402
-from baker.bake import BakeSettings, bake  # noqa: E402
-from baker.load import load_mesh_arrays  # noqa: E402
+from baker.pipeline import raster  # noqa: E402
+from baker.pipeline.bake import BakeSettings, bake  # noqa: E402
+from baker.pipeline.load import load_mesh_arrays  # noqa: E402
 from sim import SimParams, UniformShrinkage, primitives  # noqa: E402
 
 

@@ -6,10 +6,10 @@
 Figures (best of ``--repeat`` runs, after one warm-up run that compiles the shaders):
 
 * ``renderer`` — the GL_RENDERER string the figures were measured on;
-* ``raster_2048_ss4_100k_ms`` — :func:`baker.raster.rasterize` of 100,000 random small
+* ``raster_2048_ss4_100k_ms`` — :func:`baker.pipeline.raster.rasterize` of 100,000 random small
   triangles (own vertices, edge ≈ 8 texels) with 4 float attributes at 2048², 4× supersampling
   (8192² samples in 16 tiles);
-* ``dilate_2048_ms`` — :func:`baker.textures.dilate` of that raster's RGBA values, 16 px;
+* ``dilate_2048_ms`` — :func:`baker.pipeline.pad.dilate` of that raster's RGBA values, 16 px;
 * ``write_png8_2048_ms`` — an 8-bit RGBA PNG of those values;
 * ``write_exr_2048_ms`` — a float32 RGBA EXR (ZIP) of the same.
 
@@ -29,7 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baker import raster, textures  # noqa: E402
+from baker.formats import images  # noqa: E402
+from baker.pipeline import pad, raster  # noqa: E402
 
 
 def best_of(fn, repeat: int) -> float:
@@ -63,14 +64,14 @@ def main(argv=None) -> int:
     r = raster.rasterize(uv, attrs, faces, res, supersample=4)          # warm-up
     t = best_of(lambda: raster.rasterize(uv, attrs, faces, res, supersample=4), args.repeat)
     print(f"raster_{res}_ss4_{label}_ms: {t * 1e3:.0f}")
-    pad = textures.padding_for(res)
-    t = best_of(lambda: textures.dilate(r.values, r.coverage, pad), args.repeat)
+    width = pad.padding_for(res)
+    t = best_of(lambda: pad.dilate(r.values, r.coverage, width), args.repeat)
     print(f"dilate_{res}_ms: {t * 1e3:.0f}")
-    img = np.clip(textures.dilate(r.values, r.coverage, pad), 0.0, 1.0)
+    img = np.clip(pad.dilate(r.values, r.coverage, width), 0.0, 1.0)
     with tempfile.TemporaryDirectory() as tmp:
-        t = best_of(lambda: textures.write_png8(Path(tmp) / "a.png", img, "raw"), args.repeat)
+        t = best_of(lambda: images.write_png8(Path(tmp) / "a.png", img, "raw"), args.repeat)
         print(f"write_png8_{res}_ms: {t * 1e3:.0f}")
-        t = best_of(lambda: textures.write_exr(Path(tmp) / "a.exr", img, "raw"), args.repeat)
+        t = best_of(lambda: images.write_exr(Path(tmp) / "a.exr", img, "raw"), args.repeat)
         print(f"write_exr_{res}_ms: {t * 1e3:.0f}")
     return 0
 

@@ -17,9 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from baker.app.preview import render_preview  # noqa: E402
 from baker.batch import bake_to_dest  # noqa: E402
 from baker.presets import apply_overrides, list_presets  # noqa: E402
-from baker.preview import render_preview  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -15,7 +15,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baker.textures import write_png8  # noqa: E402
+from baker.formats.images import write_png8  # noqa: E402
 
 GLYPHS = {
     "C": [" ### ", "#   #", "#    ", "#    ", "#    ", "#   #", " ### "],

@@ -1,0 +1,89 @@
+"""Edge padding of baked maps.
+
+A baked map holds meaningful values only inside its UV islands; the GPU's mip chain
+averages texels across island borders, so every empty texel near an island must carry the
+island's value or lower mip levels bleed background into it.  :func:`dilate` copies into
+each empty texel the value of its nearest covered texel (exact Euclidean distance
+transform, ``scipy.ndimage.distance_transform_edt``).  :func:`padding_for` gives the padding
+we ship: 16 px at 2048², scaled with the size (docs/conventions.md, "padding").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Padding at the reference size: 16 texels at 2048² (docs/conventions.md, "padding").
+PADDING_AT_2048 = 16
+#: Smallest padding for tiny maps: two texels keep the first mip level clean.
+MIN_PADDING = 2
+
+
+def padding_for(resolution) -> int:
+    """Edge padding in texels for a map of ``resolution``: ⌈max(16 · R / 2048, 2)⌉.
+
+    Parameters
+    ----------
+    resolution : int or (int, int)
+        Map size; for ``(H, W)`` the larger side counts.
+
+    Returns
+    -------
+    int
+        16 at 2048, 32 at 4096, 8 at 1024, never less than 2.
+    """
+    r = resolution if isinstance(resolution, (int, np.integer)) else max(resolution)
+    if r < 1:
+        raise ValueError(f"resolution: expected a positive size, got {resolution!r}")
+    return math.ceil(max(PADDING_AT_2048 * r / 2048.0, MIN_PADDING))
+
+
+def dilate(values, coverage, padding_px: float, *, fill_all: bool = False,
+           background=None) -> np.ndarray:
+    """Edge padding: give empty texels near islands the value of their nearest covered texel.
+
+    Parameters
+    ----------
+    values : array_like
+        (H, W) or (H, W, C) map, e.g. :attr:`baker.pipeline.raster.Raster.values` (already
+        coverage-normalised, so partially covered texels are final).
+    coverage : array_like
+        (H, W) coverage in [0, 1]; texels with ``coverage == 0`` are empty.
+    padding_px : float
+        Fill empty texels whose Euclidean distance (in texels, centre to centre) to the
+        nearest covered texel is ≤ ``padding_px`` (see :func:`padding_for`).
+    fill_all : bool, optional
+        Fill every empty texel, however far (a whole-image Voronoi fill).
+    background : scalar or (C,) array_like, optional
+        Value for the empty texels beyond the padding (default: left as they are).
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array shaped and typed like ``values``; covered texels (partial ones included)
+        are unchanged, filled texels hold exact copies of their nearest covered texel (ties
+        broken deterministically by scipy), texels beyond the padding keep their value.
+        Without any covered texel the input is returned as a copy.
+    """
+    from scipy import ndimage
+
+    values = np.asarray(values)
+    coverage = np.asarray(coverage)
+    if values.ndim not in (2, 3):
+        raise ValueError(f"values: expected an (H, W) or (H, W, C) array, got {values.shape}")
+    if coverage.shape != values.shape[:2]:
+        raise ValueError(f"coverage: expected shape {values.shape[:2]} to match values, "
+                         f"got {coverage.shape}")
+    if not (fill_all or (np.isfinite(padding_px) and padding_px >= 0)):
+        raise ValueError(f"padding_px: expected a distance ≥ 0 in texels, got {padding_px!r}")
+    out = values.copy()
+    empty = coverage <= 0
+    if not empty.any() or empty.all():
+        return out
+    dist, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
+    fill = empty if fill_all else empty & (dist <= padding_px)
+    out[fill] = values[iy[fill], ix[fill]]
+    if background is not None and not fill_all:
+        out[empty & ~fill] = background
+    return out

@@ -1,0 +1,131 @@
+"""GLSL of the UV-space rasteriser, generated for a channel count (no GL calls here).
+
+The draw program evaluates each face's attributes from barycentrics of the sample's global
+position (flat per-face data, see :mod:`baker.pipeline.raster`); the reduce program
+averages every ``s × s`` block of covered samples into one texel.
+"""
+
+from __future__ import annotations
+
+_XYZW = "xyzw"
+
+
+def layout(channels: int) -> list[int]:
+    """Components of each colour attachment for ``channels`` values + 1 coverage channel.
+
+    RGB32F is not required to be colour-renderable, so a 3-channel remainder uses RGBA.
+    """
+    total = channels + 1
+    comps = [4] * (total // 4)
+    rest = total % 4
+    if rest:
+        comps.append(4 if rest == 3 else rest)
+    return comps
+
+
+def _vec(k: int) -> str:
+    return "float" if k == 1 else f"vec{k}"
+
+
+def draw_source(channels: int, conservative: bool) -> tuple[str, str]:
+    groups = (channels + 3) // 4
+    comps = layout(channels)
+    vs = ["#version 330 core",
+          "in vec4 in_pos;      // xy: drawn corner, zw: origin corner p0 (global samples)",
+          "in vec4 in_minv;     // inverse of [p1 - p0, p2 - p0], row-major",
+          "uniform vec2 vp_origin; // viewport's lower-left corner in global samples",
+          "uniform vec2 scale;     // 2 / viewport size in samples (a power of two)",
+          "flat out vec2 v_origin;",
+          "flat out vec4 v_minv;"]
+    if conservative:
+        vs += ["in vec4 in_box;", "flat out vec4 v_box;"]
+    for g in range(groups):
+        vs += [f"in vec4 in_a{g};", f"in vec4 in_d{g};", f"in vec4 in_e{g};",
+               f"flat out vec4 v_a{g};", f"flat out vec4 v_d{g};", f"flat out vec4 v_e{g};"]
+    vs += ["void main() {",
+           "    gl_Position = vec4((in_pos.xy - vp_origin) * scale - 1.0, 0.0, 1.0);",
+           "    v_origin = in_pos.zw;",
+           "    v_minv = in_minv;"]
+    if conservative:
+        vs += ["    v_box = in_box;"]
+    for g in range(groups):
+        vs += [f"    v_a{g} = in_a{g};", f"    v_d{g} = in_d{g};", f"    v_e{g} = in_e{g};"]
+    vs += ["}"]
+
+    fs = ["#version 330 core",
+          "uniform vec2 tile_origin; // the framebuffer's lower-left corner in global samples",
+          "flat in vec2 v_origin;",
+          "flat in vec4 v_minv;"]
+    if conservative:
+        fs += ["flat in vec4 v_box;"]
+    for g in range(groups):
+        fs += [f"flat in vec4 v_a{g};", f"flat in vec4 v_d{g};", f"flat in vec4 v_e{g};"]
+    for j, k in enumerate(comps):
+        fs += [f"layout(location = {j}) out {_vec(k)} out{j};"]
+    fs += ["void main() {",
+           "    vec2 p = gl_FragCoord.xy + tile_origin;  // exact: i + 0.5 plus an integer",
+           "    vec2 d = p - v_origin;",
+           "    vec2 b = vec2(dot(v_minv.xy, d), dot(v_minv.zw, d));"]
+    if conservative:
+        # Hasselgren et al. 2005 (GPU Gems 2, ch. 42): the expanded triangle is clipped to
+        # the half-pixel-expanded bounding box; values are taken at the nearest point of
+        # the original triangle (clamped barycentrics) instead of extrapolated.
+        fs += ["    if (p.x < v_box.x || p.y < v_box.y || p.x > v_box.z || p.y > v_box.w) discard;",
+               "    b = max(b, 0.0);",
+               "    float sb = b.x + b.y;",
+               "    if (sb > 1.0) b /= sb;"]
+    for g in range(groups):
+        fs += [f"    vec4 val{g} = v_a{g} + v_d{g} * b.x + v_e{g} * b.y;"]
+    exprs = [f"val{c // 4}.{_XYZW[c % 4]}" for c in range(channels)] + ["1.0"]
+    c = 0
+    for j, k in enumerate(comps):
+        parts = [exprs[c + i] if c + i < len(exprs) else "0.0" for i in range(k)]
+        fs += [f"    out{j} = {_vec(k)}({', '.join(parts)});"]
+        c += k
+    fs += ["}"]
+    return "\n".join(vs) + "\n", "\n".join(fs) + "\n"
+
+
+def reduce_source(channels: int, supersample: int) -> tuple[str, str]:
+    comps = layout(channels)
+    n = len(comps)
+    last, cov_comp = n - 1, channels - 4 * (n - 1)
+    vs = ("#version 330 core\n"
+          "void main() {  // one triangle covering the viewport\n"
+          "    vec2 q = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));\n"
+          "    gl_Position = vec4(q * 2.0 - 1.0, 0.0, 1.0);\n"
+          "}\n")
+    fs = ["#version 330 core",
+          f"const int S = {supersample};"]
+    for j, k in enumerate(comps):
+        fs += [f"uniform sampler2D src{j};", f"layout(location = {j}) out {_vec(k)} dst{j};"]
+    fs += ["void main() {",
+           "    ivec2 base = ivec2(gl_FragCoord.xy) * S;",
+           "    float n = 0.0;"]
+    for j in range(n):
+        fs += [f"    vec4 r{j} = vec4(0.0);", f"    vec4 s{j} = vec4(0.0);"]
+    fs += ["    for (int y = 0; y < S; ++y) {",
+           "        for (int x = 0; x < S; ++x) {",
+           "            ivec2 q = base + ivec2(x, y);"]
+    for j in range(n):
+        fs += [f"            vec4 c{j} = texelFetch(src{j}, q, 0);"]
+    # mean = first covered sample + mean of the differences to it: exact for constants
+    fs += [f"            if (c{last}.{_XYZW[cov_comp]} > 0.5) {{",
+           "                if (n == 0.0) {"]
+    for j in range(n):
+        fs += [f"                    r{j} = c{j};"]
+    fs += ["                }"]
+    for j in range(n):
+        fs += [f"                s{j} += c{j} - r{j};"]
+    fs += ["                n += 1.0;",
+           "            }",
+           "        }",
+           "    }"]
+    for j in range(n):
+        fs += [f"    vec4 m{j} = n > 0.0 ? r{j} + s{j} / n : vec4(0.0);"]
+    fs += [f"    m{last}.{_XYZW[cov_comp]} = n / float(S * S);"]
+    for j, k in enumerate(comps):
+        swz = "" if k == 4 else "." + _XYZW[:k]
+        fs += [f"    dst{j} = m{j}{swz};"]
+    fs += ["}"]
+    return vs, "\n".join(fs) + "\n"

@@ -1,0 +1,302 @@
+"""The baking pipeline end to end, through real moderngl EGL contexts and real files."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from baker.pipeline.bake import BakeSettings, bake
+from baker.pipeline.load import load_mesh_arrays
+from baker.pipeline.tangents import tangent_frames
+from baker.formats.images import read_image
+from conftest import egl_or_skip, shared_mesh
+
+from baker.pipeline import bake as bake_mod
+from baker.pipeline import maps, raster
+from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives
+from sim.crack import CrackPolicy, crack_node
+
+MUD = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
+
+
+def plane_L(cells: int):
+    """A flat square as both L and S (S = L): UV = (x + ½, ½ − y), glTF convention."""
+    pos, faces = primitives.plane(cells, jitter=0.0)
+    uv = np.column_stack([pos[:, 0] + 0.5, 0.5 - pos[:, 1]])
+    fr = tangent_frames(pos, faces, uv)
+    return maps.OutputMesh(pos, faces, faces, uv, np.arange(len(pos)), fr), pos, faces
+
+
+def test_one_straight_crack_is_a_line_in_the_mask():
+    """A plane with one known straight crack (x = 0 from y = −0.3 to 0.3): the thin-line
+    mask lies on that line within a texel and is zero elsewhere."""
+    egl_or_skip()
+    L, pos, faces = plane_L(16)
+    mesh = CrackMesh(pos, faces)
+    # crack the grid vertices on x = 0 from the bottom up (each continues the crack)
+    line = [int(v) for v in np.argsort(pos[:, 1], kind="stable")
+            if abs(pos[v, 0]) < 1e-12 and abs(pos[v, 1]) <= 0.3]
+    for k, v in enumerate(line):
+        v = max(int(c) for c in np.nonzero(mesh.root == v)[0])  # the newest copy
+        crack_node(mesh, v, np.array([1.0, 0.0, 0.0]), 0.1, 0.85, CrackPolicy(), k + 1, 0.0)
+    res = Simulation(mesh).result()
+    assert res.crack_roots.shape[0] >= 8
+    R = 128
+    mask = bake_mod._line_mask(L, res, BakeSettings(resolution=R, mask_mode="lines",
+                                                    line_width_px=1.5, supersample=4))
+    cols = (np.arange(R) + 0.5) / R - 0.5  # x of texel centres
+    rows = 0.5 - (np.arange(R) + 0.5) / R  # y of texel centres (v down)
+    X, Y = np.meshgrid(cols, rows)
+    on = mask > 0.5
+    assert on.any()
+    assert np.abs(X[on]).max() <= 1.0 / R + 1e-9, "mask off the crack line"
+    assert np.all(mask[np.abs(X) > 2.5 / R] < 1e-6), "mask away from the crack"
+    # every texel row along the crack has the line
+    rows_hit = on.any(axis=1)
+    assert rows_hit[np.abs(rows) < 0.28].all()
+
+
+def test_uncracked_flat_mesh_has_flat_normal_and_zero_depth():
+    """S = L, no cracks: the normal map is (0.5, 0.5, 1.0) everywhere inside the islands."""
+    egl_or_skip()
+    L, pos, faces = plane_L(8)
+    res = Simulation(CrackMesh(pos, faces)).result()
+    draw = maps.surface_and_walls(L, res, res.positions, np.zeros(len(pos)), None)
+    ras = raster.rasterize(draw.uv, draw.attributes, draw.faces, 64, supersample=2)
+    inside = ras.coverage > 0.999
+    assert inside.mean() > 0.95
+    n = ras.values[inside][:, maps.CH_NX:maps.CH_NZ + 1]
+    np.testing.assert_allclose(0.5 * n + 0.5, np.tile([0.5, 0.5, 1.0], (len(n), 1)), atol=1e-6)
+    np.testing.assert_allclose(ras.values[inside][:, maps.CH_DEPTH], 0.0, atol=1e-7)
+    np.testing.assert_allclose(ras.values[inside][:, maps.CH_MASK], 0.0, atol=1e-7)
+
+
+def _bake_shape(tmp_path_factory, kind: str, **overrides):
+    egl_or_skip()
+    if kind == "cube":
+        import trimesh
+
+        box = trimesh.creation.box((1.0, 1.0, 1.0))
+        pos, faces = np.asarray(box.vertices), np.asarray(box.faces)
+    else:
+        pos, faces = primitives.icosphere(3)
+        pos = pos * (1 + 0.01 * np.sin(7 * pos[:, :1] + 3 * pos[:, 1:2]))  # break symmetry
+    m = load_mesh_arrays(pos, faces, name=kind)
+    out = tmp_path_factory.mktemp(kind)
+    s = BakeSettings(resolution=256, supersample=2, sim_triangles=6000, output_faces=None,
+                     **overrides)
+    return bake(m, out, passes=MUD, settings=s, seed=3), s
+
+
+@pytest.fixture(scope="module")
+def cube_lines_bake(tmp_path_factory):
+    return _bake_shape(tmp_path_factory, "cube", mask_mode="lines", line_width_px=1.5)
+
+
+@pytest.fixture(scope="module")
+def cube_bake(tmp_path_factory):
+    return _bake_shape(tmp_path_factory, "cube")
+
+
+@pytest.fixture(scope="module")
+def sphere_bake(tmp_path_factory):
+    return _bake_shape(tmp_path_factory, "sphere")
+
+
+def sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Nearest-texel sample (glTF uv: row = v · H)."""
+    h, w = img.shape[:2]
+    x = np.clip((uv[:, 0] * w).astype(int), 0, w - 1)
+    y = np.clip((uv[:, 1] * h).astype(int), 0, h - 1)
+    return img[y, x]
+
+
+def test_bake_writes_every_map_with_data_colour_space(cube_bake):
+    result, s = cube_bake
+    for key in ("crack_mask", "normal", "ao", "crack_age", "cell_id", "depth", "curl", "height"):
+        p = result.files[key]
+        assert Path(p).exists(), key
+        arr, _ = read_image(p)
+        assert arr.shape[:2] == (s.resolution, s.resolution)
+    mask, _ = read_image(result.files["crack_mask"])
+    assert mask.max() > 0.5, "the cube cracked but the mask is empty"
+
+
+@pytest.mark.parametrize("shape, max_angle", [("cube", 25.0), ("sphere", 8.0)])
+def test_seams_agree_on_both_sides(shape, max_angle, request):
+    """Points on UV seams: the mask, depth and world-space normal baked on both sides of
+    every seam edge agree (the cube's normals bend over its bevelled edges, hence the
+    wider angle there)."""
+    result, s = request.getfixturevalue(f"{shape}_bake")
+    L = result.L
+    mask = read_image(result.files["crack_mask"])[0][..., 0]
+    depth = read_image(result.files["depth"])[0][..., 0]
+    nrm, _ = read_image(result.files["normal"])
+    edges = {}
+    for f, tri in enumerate(L.faces.tolist()):
+        for k in range(3):
+            edges.setdefault(tuple(sorted((tri[k], tri[(k + 1) % 3]))), []).append((f, k))
+    diffs_m, diffs_d, diffs_n = [], [], []
+    fr = L.frames
+    for key, sides in edges.items():
+        if len(sides) != 2:
+            continue
+        (f1, k1), (f2, k2) = sides
+        a1, b1 = L.atlas_faces[f1, k1], L.atlas_faces[f1, (k1 + 1) % 3]
+        a2, b2 = L.atlas_faces[f2, k2], L.atlas_faces[f2, (k2 + 1) % 3]
+        if {a1, b1} == {a2, b2}:
+            continue  # not a seam
+        for t in np.linspace(0.2, 0.8, 4):
+            vals = []
+            for f, a, b in ((f1, a1, b1), (f2, a2, b2)):
+                if L.vmapping[a] != key[0]:  # orient both sides the same way in 3-D
+                    a, b = b, a
+                uv = (1 - t) * L.uv[a] + t * L.uv[b]
+                c = L.uv[L.atlas_faces[f]].mean(axis=0)
+                uv = uv + (c - uv) * (0.75 / s.resolution) / max(np.linalg.norm(c - uv), 1e-12)
+                ts = sample(nrm, uv[None])[0] * 2 - 1
+                T = (1 - t) * fr.tangents[a, :3] + t * fr.tangents[b, :3]
+                B = (1 - t) * fr.bitangents[a] + t * fr.bitangents[b]
+                N = (1 - t) * fr.normals[a] + t * fr.normals[b]
+                world = ts[0] * T + ts[1] * B + ts[2] * N
+                vals.append((sample(mask, uv[None])[0], sample(depth, uv[None])[0],
+                             world / np.linalg.norm(world)))
+            diffs_m.append(abs(vals[0][0] - vals[1][0]))
+            diffs_d.append(abs(vals[0][1] - vals[1][1]))
+            diffs_n.append(np.degrees(np.arccos(np.clip(vals[0][2] @ vals[1][2], -1, 1))))
+    diffs_m, diffs_d, diffs_n = map(np.array, (diffs_m, diffs_d, diffs_n))
+    assert diffs_m.size >= 20
+    assert np.mean(diffs_m < 0.3) > 0.85
+    assert np.mean(diffs_d < 0.3) > 0.85
+    assert np.median(diffs_n) < max_angle
+
+
+def test_padding_leaves_no_background_near_islands(cube_bake):
+    from scipy.ndimage import distance_transform_edt
+
+    result, s = cube_bake
+    pad = max(16 * s.resolution // 2048, 2)
+    nrm, _ = read_image(result.files["normal"])
+    cov = result.coverage
+    near = (cov <= 0) & (distance_transform_edt(cov <= 0) <= pad)
+    # background would be the neutral (0.5, 0.5, 1) *and* exactly so; dilated texels copy
+    # their island's values, which on a cracked cube are not all exactly neutral
+    assert near.any()
+    filled = np.abs(nrm[near] - [0.5, 0.5, 1.0]).max(axis=1) > 1e-3
+    island_vals = np.abs(nrm[cov > 0.999] - [0.5, 0.5, 1.0]).max(axis=1) > 1e-3
+    assert filled.mean() > 0.5 * island_vals.mean()
+
+
+def test_parameterisation_samples_back_cell_values(cube_bake):
+    """Sampling L's atlas at the UV of an S face centre gives that face's baked value."""
+    result, s = cube_bake
+    res, L = result.sim, result.L
+    cell, _ = read_image(result.files["cell_id"])
+    uv = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
+    centre = uv.mean(axis=1)
+    from sim import post
+
+    expected = maps.cell_values(post.cells(res))
+    got = sample(cell[..., 0], centre)
+    # faces away from cracks (a texel there may mix two cells)
+    from scipy.spatial import cKDTree
+
+    cracked = np.nonzero(res.vertex_flags & 4)[0]
+    h = np.linalg.norm(res.positions[res.faces[:, 1]] - res.positions[res.faces[:, 0]], axis=1).mean()
+    dist, _ = cKDTree(res.positions[cracked]).query(res.positions[res.faces].mean(axis=1))
+    ok = dist > 3 * h
+    assert ok.sum() > 100
+    assert np.mean(np.abs(got[ok] - expected[ok]) < 2e-3) > 0.9
+
+
+def test_same_input_same_bytes(tmp_path):
+    egl_or_skip()
+    pos, faces = primitives.plane(6, jitter=0.0)
+    m = load_mesh_arrays(pos, faces, name="p")
+    s = BakeSettings(resolution=64, supersample=2, sim_triangles=1500, output_faces=None)
+    a = bake(m, tmp_path / "a", passes=MUD, settings=s, seed=5)
+    b = bake(m, tmp_path / "b", passes=MUD, settings=s, seed=5)
+    for key in a.files:
+        ha = hashlib.sha256(Path(a.files[key]).read_bytes()).hexdigest()
+        hb = hashlib.sha256(Path(b.files[key]).read_bytes()).hexdigest()
+        assert ha == hb, key
+
+
+def test_missing_egl_is_a_clear_error(monkeypatch, tmp_path):
+    import baker  # noqa: F401  (the package imports without a context)
+
+    def broken():
+        raise raster.EGLUnavailable("no EGL: install libegl1 and libgl1-mesa-dri")
+
+    monkeypatch.setattr(raster.context, "gl_context", broken)
+    pos, faces = primitives.plane(4, jitter=0.0)
+    m = load_mesh_arrays(pos, faces, name="p")
+    with pytest.raises(raster.EGLUnavailable, match="libegl1"):
+        bake(m, tmp_path, passes=MUD,
+             settings=BakeSettings(resolution=32, sim_triangles=200, output_faces=None))
+
+
+def test_crack_crossing_a_seam_continues_in_both_charts(cube_lines_bake):
+    """A crack that crosses a UV seam is baked on both sides: at every S vertex a crack
+    passes through that has UVs in several charts, the mask is set at each of them.
+    (Thin-line mode, so that every crack shows however little it opened; in gap mode
+    cracks born late open less than a texel, as in the paper's widening.)"""
+    result, s = cube_lines_bake
+    res, L = result.sim, result.L
+    mask = read_image(result.files["crack_mask"])[0][..., 0]
+    uv = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
+    # crack vertices the crack passes through (two or more crack edges: not a tip)
+    degree = np.bincount(res.crack_roots.ravel(), minlength=len(res.positions))
+    crack = ((res.vertex_flags & 4) != 0) & (degree[res.vertex_root] >= 2)
+    on_seam = []
+    for f, tri in enumerate(res.faces.tolist()):
+        for k, v in enumerate(tri):
+            if crack[v]:
+                on_seam.append((res.vertex_root[v], tuple(np.round(uv[f, k], 6)), f, k))
+    by_root: dict[int, set] = {}
+    for r, key, f, k in on_seam:
+        by_root.setdefault(int(r), {})[key] = (f, k)
+    crossing = [d for d in by_root.values() if len(d) >= 2]  # one point, several UVs
+    assert len(crossing) >= 5, "expected cracks crossing the cube's seams"
+    vals = []
+    for d in crossing:
+        for f, k in d.values():  # one texel into the chart, toward the S face's centre
+            c = uv[f].mean(axis=0)
+            p = uv[f, k] + (c - uv[f, k]) / max(np.linalg.norm(c - uv[f, k]) * s.resolution, 1.0)
+            vals.append(max(sample(mask, np.array([uv[f, k]]))[0], sample(mask, p[None])[0]))
+    assert np.mean(np.array(vals) > 0.3) > 0.9
+
+
+def test_keep_uvs_bakes_into_the_inputs_own_atlas(tmp_path):
+    """An artist's mesh with UVs kept as L: the output mesh's UVs are the input's."""
+    egl_or_skip()
+    fuze = shared_mesh("fuze.obj")
+    from baker.pipeline.load import load_mesh
+
+    mesh = load_mesh(fuze)
+    s = BakeSettings(resolution=128, supersample=1, sim_triangles=4000, keep_uvs=True)
+    r = bake(mesh, tmp_path, passes=MUD, settings=s, seed=2)
+    np.testing.assert_array_equal(r.L.uv, mesh.uv)
+    np.testing.assert_array_equal(r.L.atlas_faces, mesh.faces)
+    cov_in = r.coverage > 0.5
+    assert cov_in.mean() > 0.1
+    assert read_image(r.files["crack_mask"])[0][..., 0][cov_in].max() > 0.5
+
+
+def test_overlapping_atlas_is_reported(monkeypatch, tmp_path):
+    """An atlas xatlas could not untangle does not stop the bake but is reported."""
+    egl_or_skip()
+    import dataclasses
+
+    real = bake_mod.unwrap
+
+    def overlapping(*a, **kw):
+        return dataclasses.replace(real(*a, **kw), overlapping_faces=3)
+
+    monkeypatch.setattr(bake_mod, "unwrap", overlapping)
+    pos, faces = primitives.icosphere(1)
+    m = load_mesh_arrays(pos * (1 + 0.01 * pos[:, :1]), faces, name="ball")
+    r = bake(m, tmp_path, passes=MUD, settings=BakeSettings(resolution=32, sim_triangles=400))
+    assert any("3 faces overlap" in w for w in r.warnings)

@@ -1,0 +1,149 @@
+"""Refinement of L into the simulation mesh S and its lift onto the input
+(baker.pipeline.refine).
+
+Real meshes come from ../shared/meshes (see its README); tests that need them skip when
+that folder is absent (a fresh clone).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import trimesh
+from mesh_checks import edge_lengths, edge_use, is_watertight_oriented, min_angles, total_area
+
+from baker.pipeline import refine as refine_mod
+from baker.pipeline.load import load_mesh
+from baker.pipeline.refine import closest_point_on_triangles, closest_points, lift, refine
+from baker.pipeline.simplify import simplify
+from sim.invariants import validate
+from sim.mesh import CrackMesh
+from sim.primitives import icosphere
+
+
+def check_refinement(Lp, Lf, r, target):
+    """Conforming, bounded edges, bounded angles, area kept, exact barycentrics."""
+    assert r.faces.dtype == np.int64 and r.face_param.shape == (r.faces.shape[0],)
+    assert edge_lengths(r.positions, r.faces).max() <= target * (1 + 1e-12)
+    # Rosenberg & Stenger: each S face keeps ≥ half its L face's smallest angle
+    ratio = min_angles(r.positions, r.faces) / min_angles(Lp, Lf)[r.face_param]
+    assert ratio.min() >= 0.5 * (1 - 1e-9)
+    assert total_area(r.positions, r.faces) == pytest.approx(total_area(Lp, Lf), rel=1e-12)
+    np.testing.assert_allclose(r.corner_bary.sum(axis=2), 1.0, atol=1e-12)
+    assert r.corner_bary.min() >= 0.0
+    rec = np.einsum("mkj,mjd->mkd", r.corner_bary, Lp[Lf[r.face_param]])
+    np.testing.assert_allclose(rec, r.positions[r.faces], atol=1e-9 * np.ptp(Lp, axis=0).max())
+    mesh = CrackMesh(r.positions, r.faces, face_param=r.face_param, corner_bary=r.corner_bary,
+                     param_positions=Lp, param_faces=Lf)
+    validate(mesh)
+    L_vertices = r.vertex_l >= 0
+    np.testing.assert_array_equal(r.positions[L_vertices], Lp[r.vertex_l[L_vertices]])
+
+
+def test_refine_box_is_conforming_and_watertight():
+    box = trimesh.creation.box(extents=(1.0, 2.0, 0.5))
+    Lp, Lf = np.asarray(box.vertices), np.asarray(box.faces)
+    r = refine(Lp, Lf, 0.15)
+    check_refinement(Lp, Lf, r, 0.15)
+    assert is_watertight_oriented(r.faces)
+    V, F = r.positions.shape[0], r.faces.shape[0]
+    assert V - F // 2 * 3 + F == 2  # Euler characteristic of a sphere (E = 3F/2)
+    assert F > 12 * 20
+
+
+def test_refine_irregular_simplified_mesh(meshes):
+    m = load_mesh(meshes / "teapot.stl")  # open: boundaries must subdivide conformingly
+    Lp, Lf = simplify(m.positions, m.faces, target_faces=600)
+    target = 0.5 * np.median(edge_lengths(Lp, Lf))
+    r = refine(Lp, Lf, target)
+    check_refinement(Lp, Lf, r, target)
+    # open boundary: S's boundary edges are exactly L's boundary edges, subdivided
+    _, cl = edge_use(Lf)
+    _, cs = edge_use(r.faces)
+    assert np.any(cl == 1) and np.any(cs == 1) and cs.max() <= 2
+
+
+def test_refine_speed_2k_to_20k(meshes):
+    m = load_mesh(meshes / "fandisk.obj")
+    Lp, Lf = simplify(m.positions, m.faces, target_faces=2000)
+    target = 0.5 * edge_lengths(Lp, Lf).mean()  # bisection leaves edges in (h/2, h]
+    refine(Lp, Lf, target)  # warm-up
+    t0 = time.perf_counter()
+    r = refine(Lp, Lf, target)
+    elapsed = time.perf_counter() - t0
+    assert 15_000 <= r.faces.shape[0] <= 30_000
+    assert edge_lengths(r.positions, r.faces).max() <= target
+    assert elapsed < 1.0, f"refining 2k → {r.faces.shape[0]} faces took {elapsed:.2f} s"
+
+
+def test_refine_arguments():
+    p, f = icosphere(0)
+    for t in (0.0, -1.0, np.nan):
+        with pytest.raises(ValueError, match="target_edge"):
+            refine(p, f, t)
+    with pytest.raises(ValueError, match="max_faces"):
+        refine(p, f, 1e-3, max_faces=10_000)
+    with pytest.raises(ValueError, match="non-degenerate"):
+        refine([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]], 0.1)
+    r = refine(p, f, 10.0)  # already fine enough: S = L
+    np.testing.assert_array_equal(r.faces, f)
+    assert r.passes == 0
+
+
+def test_lift_onto_the_dense_input():
+    P, F = icosphere(4)  # dense input, 5120 faces
+    Lp, Lf = icosphere(1)  # coarse output mesh, 80 faces, inside the sphere
+    r = refine(Lp, Lf, 0.1)
+    bary = r.corner_bary.copy()
+    lifted = lift(r, P, F)
+    np.testing.assert_array_equal(r.corner_bary, bary)  # parameterisation untouched
+    assert lifted.shape == r.positions.shape
+    radius = np.linalg.norm(lifted, axis=1)
+    assert radius.max() <= 1 + 1e-12 and radius.min() > 0.98
+    # independent check: brute force over every input face for a sample of vertices
+    T = P[F]
+    sample = np.random.default_rng(0).choice(lifted.shape[0], 40, replace=False)
+    for i in sample:
+        q = np.repeat(r.positions[i][None], T.shape[0], axis=0)
+        cp = trimesh.triangles.closest_point(T, q)
+        best = cp[np.argmin(np.linalg.norm(cp - q, axis=1))]
+        assert np.linalg.norm(best - lifted[i]) <= 1e-9
+        dist = np.linalg.norm(trimesh.triangles.closest_point(T, np.repeat(lifted[i][None],
+                                                                           T.shape[0], 0))
+                              - lifted[i], axis=1).min()
+        assert dist <= 1e-9  # on the input surface
+    mesh = CrackMesh(lifted, r.faces, face_param=r.face_param, corner_bary=r.corner_bary)
+    validate(mesh)
+
+
+def test_closest_point_kernel():
+    a, b, c = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]])
+    cases = {(0.2, 0.3, 5.0): (0.2, 0.3, 0.0),  # interior
+             (-1.0, -1.0, 0.0): (0.0, 0.0, 0.0),  # vertex a
+             (3.0, -0.5, 1.0): (1.0, 0.0, 0.0),  # vertex b
+             (0.5, -2.0, 0.0): (0.5, 0.0, 0.0),  # edge ab
+             (1.0, 1.0, -1.0): (0.5, 0.5, 0.0),  # edge bc
+             (-3.0, 0.5, 0.0): (0.0, 0.5, 0.0)}  # edge ca
+    for q, want in cases.items():
+        got = closest_point_on_triangles(np.array([q]), a, b, c)[0]
+        np.testing.assert_allclose(got, want, atol=1e-15)
+    rng = np.random.default_rng(3)
+    t = rng.normal(size=(5000, 3, 3))
+    p = 2 * rng.normal(size=(5000, 3))
+    np.testing.assert_allclose(closest_point_on_triangles(p, t[:, 0], t[:, 1], t[:, 2]),
+                               trimesh.triangles.closest_point(t, p), atol=1e-12)
+    # the candidate search agrees with brute force on a mesh of very uneven faces
+    box = trimesh.creation.box()
+    r = refine(np.asarray(box.vertices), np.asarray(box.faces), 0.3)
+    Vp = np.vstack([r.positions, box.vertices])
+    Vf = np.vstack([r.faces[: r.faces.shape[0] // 2], box.faces + r.positions.shape[0]])
+    q = rng.uniform(-1, 1, size=(300, 3))
+    _, _, dist = closest_points(q, Vp, Vf)
+    T = Vp[Vf]
+    for i in range(0, 300, 10):
+        all_cp = trimesh.triangles.closest_point(T, np.repeat(q[i][None], T.shape[0], 0))
+        d = np.linalg.norm(all_cp - q[i], axis=1)
+        assert dist[i] == pytest.approx(d.min(), abs=1e-12)
+    assert refine_mod.LIFT_CHUNK > 0
