@@ -44,3 +44,25 @@ def meshes() -> Path:
     if not MESHES.is_dir():
         pytest.skip(f"test meshes not found at {MESHES} (../shared/meshes is not in a fresh clone)")
     return MESHES
+
+
+def mud_passes():
+    """One pass of uniform-shrinkage mud (the paper's Fig. 11 material)."""
+    from baker.pipeline.settings import Pass
+    from sim import SimParams, UniformShrinkage
+
+    return [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
+
+
+@pytest.fixture(scope="session")
+def tile_bake(gl):
+    """A small real bake of an open 1 × 1 tile (free boundaries), 128², in memory."""
+    from baker.pipeline.bake import bake
+    from baker.pipeline.load import load_mesh_arrays
+    from baker.pipeline.settings import BakeSettings
+    from sim import primitives
+
+    pos, faces = primitives.plane(8, jitter=0.0)
+    s = BakeSettings(resolution=128, supersample=2, sim_triangles=3000, output_faces=None)
+    return bake(load_mesh_arrays(pos, faces, name="tile"), passes=mud_passes(), settings=s,
+                seed=4)

@@ -6,10 +6,12 @@
 The input is a procedural bumpy sphere (5,120 triangles) simplified to a 2,000-face
 output mesh L, unwrapped with xatlas, refined to ~20k simulation triangles, cracked with
 uniform-shrinkage mud (finished cracks, gaps, walls) and baked at 2048² with 2×
-supersampling.  Figures: ``unwrap_s``, ``refine_s``, ``simulate_s``, ``post_s``,
-``rasterize_s`` (all maps in one pass), ``pad_s``, ``write_<map>_s``, ``write_s``,
-``total_s``, plus ``sim_triangles`` and ``crack_events``; the renderer is printed as
-``renderer`` (llvmpipe here).  One warm-up bake at a tiny size first (JIT, GL context).
+supersampling.  Figures: the bake's stages (``load_s``, ``simplify_s``, ``unwrap_s``,
+``refine_s``, ``simulate_s``, ``post_s``, ``assemble_s``, ``rasterize_s`` — all maps in one
+pass —, ``pad_s``, ``maps_s``), ``bake_s`` (all of them), ``gather_s`` (the asset package),
+``write_s`` (textures, .glb, records), ``total_s``, plus ``sim_triangles`` and
+``crack_events``; the renderer is printed as ``renderer`` (llvmpipe here).  One warm-up
+bake at a tiny size first (JIT, GL context).
 """
 
 from __future__ import annotations
@@ -24,9 +26,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from baker.formats.write import write_package  # noqa: E402
+from baker.package.gather import gather  # noqa: E402
 from baker.pipeline import raster  # noqa: E402
-from baker.pipeline.bake import BakeSettings, bake  # noqa: E402
+from baker.pipeline.bake import bake  # noqa: E402
 from baker.pipeline.load import load_mesh_arrays  # noqa: E402
+from baker.pipeline.settings import BakeSettings, Pass  # noqa: E402
 from sim import SimParams, UniformShrinkage, primitives  # noqa: E402
 
 
@@ -40,21 +45,29 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
-    passes = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
+    passes = [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
     mesh = bumpy_sphere()
     with tempfile.TemporaryDirectory() as tmp:
-        bake(mesh, Path(tmp) / "warm", passes=passes, seed=1,
-             settings=BakeSettings(resolution=64, sim_triangles=2000, output_faces=500))
+        warm = bake(mesh, passes=passes, seed=1,
+                    settings=BakeSettings(resolution=64, sim_triangles=2000, output_faces=500))
+        write_package(gather(warm), Path(tmp) / "warm")
         s = BakeSettings(resolution=256 if a.quick else 2048,
                          sim_triangles=3000 if a.quick else 20000,
                          output_faces=500 if a.quick else 2000)
-        t = time.perf_counter()
-        res = bake(mesh, Path(tmp) / "out", passes=passes, settings=s, seed=1)
-        total = time.perf_counter() - t
+        t0 = time.perf_counter()
+        res = bake(mesh, passes=passes, settings=s, seed=1)
+        t1 = time.perf_counter()
+        pkg = gather(res)
+        t2 = time.perf_counter()
+        write_package(pkg, Path(tmp) / "out")
+        t3 = time.perf_counter()
     print(f"renderer: {raster.renderer_info()}")
     for k, v in res.timings.items():
         print(f"{k}_s: {v:.3f}")
-    print(f"total_s: {total:.3f}")
+    print(f"bake_s: {t1 - t0:.3f}")
+    print(f"gather_s: {t2 - t1:.3f}")
+    print(f"write_s: {t3 - t2:.3f}")
+    print(f"total_s: {t3 - t0:.3f}")
     print(f"sim_triangles: {res.sim.faces.shape[0]}")
     print(f"crack_events: {res.sim.n_events}")
     return 0

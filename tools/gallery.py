@@ -17,9 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from baker.app.api import bake_asset, write_asset  # noqa: E402
+from baker.app.presets import list_presets  # noqa: E402
 from baker.app.preview import render_preview  # noqa: E402
-from baker.batch import bake_to_dest  # noqa: E402
-from baker.presets import apply_overrides, list_presets  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -34,11 +34,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name, _ in list_presets():
             t = time.perf_counter()
-            preset = apply_overrides(name, tiny if a.quick else [])
-            dest = Path(tmp) / name
-            done = bake_to_dest(None, preset, ("glb",), "khronos", 1, dest)
-            render_preview(dest / done["assets"]["glb"], out / f"{name}.png", size=a.size,
-                           views=2)
+            baked = bake_asset(None, name, overrides=tiny if a.quick else [], seed=1)
+            written = write_asset(baked, Path(tmp) / name, formats=("glb",))
+            render_preview(written.assets["glb"], out / f"{name}.png", size=a.size, views=2)
             print(f"{name}_s: {time.perf_counter() - t:.2f}")
     return 0
 

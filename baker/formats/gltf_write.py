@@ -1,9 +1,9 @@
-"""glTF 2.0 writer: an :class:`~baker.package.AssetPackage` as ``.glb`` or ``.gltf``.
+"""glTF 2.0 writer: an :class:`~baker.package.asset.AssetPackage` as ``.glb`` or ``.gltf``.
 
-Gather → format objects → serialise (STYLE.md §10): :func:`write_gltf` checks the package,
-:func:`build_document` turns it into the glTF JSON object and one binary buffer, and the
-two serialisers write a GLB container or a ``.gltf`` with its ``.bin`` and image files.
-This module imports neither ``sim`` nor moderngl.
+Gather → format objects → serialise: the package was checked when it was made
+(:class:`~baker.package.asset.AssetPackage`), :func:`build_document` turns it into the
+glTF JSON object and one binary buffer, and the two serialisers write a GLB container or a
+``.gltf`` with its ``.bin``.  This module imports neither ``sim`` nor moderngl.
 
 What is written
 ---------------
@@ -11,9 +11,10 @@ What is written
   ``min``/``max`` the spec requires), ``NORMAL``, ``TANGENT`` (float32 vec4, w = ±1) and
   ``TEXCOORD_0`` (``pkg.uv``, already in glTF's convention: (0, 0) top-left), indexed by
   uint16 when every index fits below the uint16 primitive-restart value 65535, else
-  uint32.  The tangents are the frame the normal map was baked in (``baker.tangents``);
+  uint32.  The tangents are the frame the normal map was baked in
+  (``baker.pipeline.tangents``);
   they are always written, so engines use them instead of generating MikkTSpace ones
-  (CONVENTIONS.md, "tangent basis").  Normals and tangents are renormalised in float64
+  (docs/conventions.md, "tangent basis").  Normals and tangents are renormalised in float64
   before the float32 cast and the handedness is snapped to exactly ±1, which the
   validator checks.
 * **Material** ``<name>_material``, metallic-roughness: ``baseColorTexture`` =
@@ -23,16 +24,16 @@ What is written
   ``metallicFactor`` and ``roughnessFactor`` are 1 so the texture values are used as
   they are.  One sampler: ``REPEAT`` in s and t, ``LINEAR_MIPMAP_LINEAR`` minification,
   ``LINEAR`` magnification, all explicit.
-* **Crack curves** (only when ``pkg.crack_edges`` is non-empty): a second mesh and node
+* **Crack curves** (only when ``pkg.cracks.edges`` is non-empty): a second mesh and node
   ``<name>_cracks`` with one ``LINES`` primitive, ``POSITION`` (float32, min/max) and
-  ``TEXCOORD_0`` from ``pkg.crack_points`` / ``pkg.crack_uv``, uint32 indices.  It has
+  ``TEXCOORD_0`` from ``pkg.cracks.points`` / ``pkg.cracks.uv``, uint32 indices.  It has
   no material: glTF's default material applies, which the validator accepts silently.
 * **Nodes**: both at the scene root.  glTF is +Y up in metres: a ``"Z"``-up package gets
   the node rotation −90° about X (Z-up → Y-up) and ``meters_per_unit ≠ 1`` a uniform
   node scale; the vertex data stay exactly the package's.
 * **Root extras** ``{"crackbake": {"data_maps": {name: uri}, "height": {...},
   "normal_green_down": bool, **pkg.extras}}``.  glTF has no height slot and no ratified
-  extension for one (CONVENTIONS.md, "height in glTF"), so the data maps and
+  extension for one (docs/conventions.md, "height in glTF"), so the data maps and
   ``maps.height`` are *not* images of the document: they are shipped as files beside the
   asset and named here by relative URI (``"height"`` also carries ``scale`` and
   ``offset``: displacement = offset + texel · scale mesh units along the normal).
@@ -47,18 +48,14 @@ What is written
 
 Files
 -----
-``.glb``: one file; the three texture images are embedded in the BIN chunk (one
-bufferView each, with ``mimeType``).  ``.gltf``: the JSON, ``<stem>.bin`` and every image
-beside it, referenced by relative, percent-encoded URIs.  A texture or data map that
-already lies in the output folder (or below it) is referenced where it is; one from
-elsewhere is copied into the output folder under its own file name (two different
-sources with one name are refused).  Data maps are shipped the same way for both
-containers.  Every file is written to a temporary file in its folder and renamed over
-the destination (``os.replace``) when complete, resources first and the ``.gltf``/
-``.glb`` last, so a reader never sees a document whose resources are missing.
-
-Only 8-bit PNG and 8-bit (baseline or progressive) JPEG go into texture slots, as the
-spec requires; the format is read from the file's bytes, not its name.
+Every texture of the package is a file beside the asset (written first, by
+:func:`baker.formats.write.write_textures`, under its ``Texture.file`` name); this writer
+references them by relative, percent-encoded URIs.  ``.glb``: one file; the three
+material images are embedded in the BIN chunk (one bufferView each, ``image/png``).
+``.gltf``: the JSON and ``<stem>.bin``, the images by URI.  Data maps are referenced the
+same way for both containers.  Each file is written to a temporary file in its folder and
+renamed over the destination (``os.replace``) when complete, the ``.bin`` before the
+``.gltf``, so a reader never sees a document whose resources are missing.
 
 Determinism: the output bytes depend only on the package and the files' bytes.  JSON keys
 are written in a fixed order (insertion order of the builders below), floats with
@@ -79,21 +76,13 @@ from urllib.parse import quote
 
 import numpy as np
 
-from baker.formats.atomic import copy_file, write_bytes
-from baker.package import AssetPackage
-from baker.pipeline.meshcheck import checked_mesh
+from baker.package.asset import AssetPackage, Texture
+
+from .atomic import write_bytes
 
 #: ``asset.generator`` and ``asset.version`` of every document.
 GENERATOR = "crackbake"
 GLTF_VERSION = "2.0"
-#: Normals and tangents must have unit length to within this (relative) before they are
-#: renormalised: larger deviations mean a caller bug, not rounding.
-UNIT_TOLERANCE = 1e-3
-#: Handedness w must lie this close to ±1 before it is snapped.
-HANDEDNESS_TOLERANCE = 1e-3
-#: Reserved keys of the root ``extras["crackbake"]`` (``pkg.extras`` may not use them).
-RESERVED_EXTRAS = ("data_maps", "height", "normal_green_down")
-
 # glTF / OpenGL enums (glTF 2.0 §5)
 _BYTE_ALIGN = 4
 _UNSIGNED_SHORT = 5123
@@ -112,142 +101,8 @@ _GLB_MAGIC = 0x46546C67                # "glTF"
 _GLB_VERSION = 2
 _CHUNK_JSON = 0x4E4F534A               # "JSON"
 _CHUNK_BIN = 0x004E4942                # "BIN\0"
-# image signatures
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-_JPEG_SOI = b"\xff\xd8"
-# JPEG start-of-frame markers (all SOFn but DHT C4, JPG C8, DAC CC); precision follows
-_JPEG_SOF = frozenset((0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7,
-                       0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF))
 # a quaternion (x, y, z, w) of −90° about X: maps +Z up to +Y up
 _Z_UP_TO_Y_UP = [-math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)]
-
-
-# --------------------------------------------------------------------------- images
-
-def texture_mime_type(path) -> str:
-    """MIME type of an image allowed in a glTF texture slot: an 8-bit PNG or JPEG.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The image file; its bytes decide, not its name.
-
-    Returns
-    -------
-    str
-        ``"image/png"`` or ``"image/jpeg"``.
-
-    Raises
-    ------
-    ValueError
-        Naming the file, when it is neither PNG nor JPEG, or has another bit depth than 8
-        per channel (e.g. a 16-bit PNG, a 12-bit JPEG, a 1/2/4-bit palette PNG).
-    FileNotFoundError
-        When the file does not exist.
-    """
-    return _texture_mime_type(Path(path), Path(path).read_bytes())
-
-
-def _texture_mime_type(path: Path, data: bytes) -> str:
-    if data.startswith(_PNG_SIGNATURE):
-        # the first chunk must be IHDR: length 13, type, width, height, bit depth, …
-        if len(data) < 33 or data[12:16] != b"IHDR":
-            raise ValueError(f"{path}: a PNG without a valid IHDR header")
-        depth, color_type = data[24], data[25]
-        if depth != 8:
-            raise ValueError(f"{path}: a {depth}-bit PNG (colour type {color_type}); glTF "
-                             f"texture slots take only 8-bit PNG or JPEG images")
-        return "image/png"
-    if data.startswith(_JPEG_SOI):
-        precision = _jpeg_precision(path, data)
-        if precision != 8:
-            raise ValueError(f"{path}: a {precision}-bit JPEG; glTF texture slots take only "
-                             f"8-bit PNG or JPEG images")
-        return "image/jpeg"
-    raise ValueError(f"{path}: not a PNG or JPEG image; glTF texture slots take only 8-bit "
-                     f"PNG or JPEG images")
-
-
-def _jpeg_precision(path: Path, data: bytes) -> int:
-    """Sample precision (bits) of a JPEG, from its first start-of-frame segment."""
-    i = 2
-    while i + 4 <= len(data):
-        if data[i] != 0xFF:
-            break
-        marker = data[i + 1]
-        if marker == 0xFF:                       # fill byte
-            i += 1
-            continue
-        if marker == 0x01 or 0xD0 <= marker <= 0xD8:   # markers without a length
-            i += 2
-            continue
-        if marker in _JPEG_SOF:
-            if i + 4 < len(data):
-                return data[i + 4]
-            break
-        if marker in (0xD9, 0xDA):               # end of image / scan before any frame
-            break
-        i += 2 + int.from_bytes(data[i + 2:i + 4], "big")
-    raise ValueError(f"{path}: a JPEG without a readable start-of-frame header")
-
-
-# --------------------------------------------------------------------------- checks
-
-def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
-    """Rows of ``a`` renormalised, or ValueError when one is far from unit length."""
-    n = np.linalg.norm(a, axis=1)
-    bad = ~(np.abs(n - 1.0) <= UNIT_TOLERANCE)   # NaN counts as bad
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{name}: expected unit vectors, row {i} has length {n[i]!r} "
-                         f"({int(bad.sum())} rows off by more than {UNIT_TOLERANCE})")
-    return a / n[:, None]
-
-
-def _float_array(a, shape_tail: tuple[int, ...], rows: int | None, name: str) -> np.ndarray:
-    arr = np.asarray(a)
-    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail or (
-            rows is not None and arr.shape[0] != rows):
-        want = f"({rows if rows is not None else 'N'}, {', '.join(map(str, shape_tail))})"
-        raise ValueError(f"{name}: expected a {want} float array, got shape {arr.shape}")
-    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"{name}: expected a float array, got dtype {arr.dtype}")
-    arr = np.asarray(arr, np.float64)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite values, found NaN or inf")
-    if not np.all(np.isfinite(arr.astype(np.float32))):
-        raise ValueError(f"{name}: values overflow float32")
-    return arr
-
-
-def _check_lines(pkg: AssetPackage) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Crack points (P, 3), uv (P, 2) and edges (E, 2) int64, checked."""
-    edges = np.asarray(pkg.crack_edges)
-    if edges.ndim != 2 or edges.shape[1] != 2:
-        raise ValueError(f"crack_edges: expected an (E, 2) int array, got shape {edges.shape}")
-    if edges.size and not np.issubdtype(edges.dtype, np.integer):
-        raise ValueError(f"crack_edges: expected integer point indices, got dtype {edges.dtype}")
-    edges = np.ascontiguousarray(edges, dtype=np.int64)
-    points = _float_array(pkg.crack_points, (3,), None, "crack_points")
-    uv = _float_array(pkg.crack_uv, (2,), len(points), "crack_uv")
-    if edges.size and (edges.min() < 0 or edges.max() >= len(points)):
-        raise ValueError(f"crack_edges: expected indices in [0, {len(points)}), "
-                         f"got [{edges.min()}, {edges.max()}]")
-    return points, uv, edges
-
-
-def _check_extras(pkg: AssetPackage) -> dict:
-    if not isinstance(pkg.extras, dict):
-        raise TypeError(f"extras: expected a dict, got {type(pkg.extras).__name__}")
-    clash = [k for k in RESERVED_EXTRAS if k in pkg.extras]
-    if clash:
-        raise ValueError(f"extras: keys {clash} are reserved for the exporter "
-                         f"(reserved: {list(RESERVED_EXTRAS)})")
-    try:
-        json.dumps(pkg.extras, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"extras: expected JSON-serialisable values without NaN: {exc}") from exc
-    return pkg.extras
 
 
 # --------------------------------------------------------------------------- buffer
@@ -315,67 +170,23 @@ class _Accessors:
 
 # --------------------------------------------------------------------------- document
 
-def _placement(src: Path, out_dir: Path) -> tuple[str, Path]:
-    """(relative URI, destination) of a resource file shipped with an asset in ``out_dir``.
-
-    A file inside ``out_dir`` stays where it is; any other is copied to ``out_dir``.
-    """
-    resolved = src.resolve()
-    try:
-        rel = resolved.relative_to(out_dir.resolve()).as_posix()
-        return quote(rel, safe="/"), resolved
-    except ValueError:
-        return quote(src.name), out_dir.resolve() / src.name
+def _unit(a: np.ndarray) -> np.ndarray:
+    """Rows renormalised in float64 (the package checked they are unit to 1e-3)."""
+    a = np.asarray(a, np.float64)
+    return a / np.linalg.norm(a, axis=1)[:, None]
 
 
-class _Resources:
-    """Files shipped beside the asset: where each goes, refusing name clashes."""
-
-    def __init__(self, out_dir: Path, reserved: list[Path]) -> None:
-        self.out_dir = out_dir
-        self._reserved = {p.resolve() for p in reserved}
-        self._by_dest: dict[Path, Path] = {}
-        self.uris: dict[Path, str] = {}
-
-    def add(self, src: Path, what: str) -> str:
-        src = Path(src)
-        if not src.is_file():
-            raise FileNotFoundError(f"{what}: no such file {src}")
-        uri, dest = _placement(src, self.out_dir)
-        if dest in self._reserved:
-            raise ValueError(f"{what}: {src} would be copied over the asset's own file {dest}")
-        other = self._by_dest.get(dest)
-        if other is not None and other != src.resolve():
-            raise ValueError(f"{what}: {src} and {other} would both be copied to {dest}; "
-                             f"rename one of them")
-        self._by_dest[dest] = src.resolve()
-        self.uris[dest] = uri
-        return uri
-
-    def copies(self) -> list[tuple[Path, Path]]:
-        """(source, destination) of every file that must be copied, in insertion order."""
-        return [(s, d) for d, s in self._by_dest.items() if s != d]
-
-    def files(self) -> list[Path]:
-        return list(self._by_dest)
-
-
-def build_document(pkg: AssetPackage, images: list[dict], data_map_uris: dict[str, str],
-                   height_uri: str | None) -> tuple[dict, bytes]:
+def build_document(pkg: AssetPackage, images: list[dict]) -> tuple[dict, bytes]:
     """The glTF JSON object and the binary buffer of a package.
 
     Parameters
     ----------
     pkg : AssetPackage
-        Checked by :func:`write_gltf` (shapes, finiteness, index ranges).
+        The asset (checked when it was made).
     images : list of dict
-        Per distinct texture image, in slot order (base colour, normal, ORM):
-        ``{"key": resolved path, "name": str, "mimeType": str}`` plus either ``"uri"``
-        (external file) or ``"data"`` (bytes to embed in the buffer, for GLB).
-    data_map_uris : dict
-        Data-map name → relative URI, for the root extras.
-    height_uri : str or None
-        Relative URI of ``maps.height``.
+        Per distinct material image, in slot order (base colour, normal, ORM):
+        ``{"texture": Texture, "uri": str}`` or ``{"texture": Texture, "data": bytes}``
+        (embedded in the buffer, for GLB).
 
     Returns
     -------
@@ -387,18 +198,12 @@ def build_document(pkg: AssetPackage, images: list[dict], data_map_uris: dict[st
     """
     buf = _BinaryBuffer()
     acc = _Accessors(buf)
-    pos, faces = checked_mesh(pkg.positions, pkg.faces)
+    pos, faces = pkg.positions, pkg.faces
     k = len(pos)
-    nrm = _unit_rows(_float_array(pkg.normals, (3,), k, "normals"), "normals")
-    tan = _float_array(pkg.tangents, (4,), k, "tangents")
-    w = tan[:, 3]
-    if not np.all(np.abs(np.abs(w) - 1.0) <= HANDEDNESS_TOLERANCE):
-        raise ValueError("tangents: expected handedness w = ±1 in column 3")
-    tan = np.column_stack([_unit_rows(tan[:, :3], "tangents[:, :3]"),
-                           np.where(w < 0.0, -1.0, 1.0)])
-    uv = _float_array(pkg.uv, (2,), k, "uv")
-    if k > 2**32 - 1:
-        raise ValueError(f"positions: {k} vertices do not fit uint32 indices")
+    nrm = _unit(pkg.normals)
+    tan = np.asarray(pkg.tangents, np.float64)
+    tan = np.column_stack([_unit(tan[:, :3]), np.where(tan[:, 3] < 0.0, -1.0, 1.0)])
+    uv = np.asarray(pkg.uv, np.float64)
 
     primitive = {
         "attributes": {
@@ -413,7 +218,7 @@ def build_document(pkg: AssetPackage, images: list[dict], data_map_uris: dict[st
     }
     meshes = [{"name": pkg.name, "primitives": [primitive]}]
 
-    points, crack_uv, edges = _check_lines(pkg)
+    points, crack_uv, edges = pkg.cracks.points, pkg.cracks.uv, pkg.cracks.edges
     if len(edges):
         lines = {
             "attributes": {
@@ -434,23 +239,22 @@ def build_document(pkg: AssetPackage, images: list[dict], data_map_uris: dict[st
 
     # images: embedded ones become bufferViews (after the geometry, in slot order)
     gltf_images = []
-    image_index: dict[Path, int] = {}
+    image_index: dict[int, int] = {}
     for img in images:
-        entry = {"name": img["name"]}
+        entry = {"name": Path(img["texture"].file).stem}
         if "data" in img:
             entry["bufferView"] = buf.add(img["data"])
-            entry["mimeType"] = img["mimeType"]
         else:
             entry["uri"] = img["uri"]
-            entry["mimeType"] = img["mimeType"]
-        image_index[img["key"]] = len(gltf_images)
+        entry["mimeType"] = "image/png"    # material slots are 8-bit PNG (package check)
+        image_index[id(img["texture"])] = len(gltf_images)
         gltf_images.append(entry)
     textures = [{"sampler": 0, "source": i} for i in range(len(gltf_images))]
 
     maps = pkg.maps
 
-    def texture(p: Path) -> int:
-        return image_index[Path(p).resolve()]
+    def texture(t: Texture) -> int:
+        return image_index[id(t)]
 
     normal_info: dict = {"index": texture(maps.normal)}
     if maps.normal_green_down:
@@ -470,9 +274,9 @@ def build_document(pkg: AssetPackage, images: list[dict], data_map_uris: dict[st
     sampler = {"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR,
                "wrapS": _REPEAT, "wrapT": _REPEAT}
 
-    crackbake: dict = {"data_maps": dict(data_map_uris)}
-    if height_uri is not None:
-        crackbake["height"] = {"uri": height_uri, "scale": float(maps.height_scale),
+    crackbake: dict = {"data_maps": {name: quote(t.file) for name, t in pkg.data_maps.items()}}
+    if maps.height is not None:
+        crackbake["height"] = {"uri": quote(maps.height.file), "scale": float(maps.height_scale),
                                "offset": float(maps.height_offset)}
     crackbake["normal_green_down"] = bool(maps.normal_green_down)
     crackbake.update(pkg.extras)
@@ -522,13 +326,11 @@ def write_gltf(pkg: AssetPackage, path) -> list[Path]:
     Parameters
     ----------
     pkg : AssetPackage
-        The asset.  ``maps.base_color``, ``maps.normal`` and ``maps.orm`` must be 8-bit
-        PNG or JPEG files; ``data_maps`` and ``maps.height`` may be any file.
+        The asset; its textures must already be written beside ``path``
+        (:func:`baker.formats.write.write_textures`).
     path : str or os.PathLike
-        Destination ending in ``.glb`` (one binary file, textures embedded) or ``.gltf``
-        (JSON plus ``<stem>.bin`` and the texture files beside it).  Its folder is created
-        when missing; data maps (and for ``.gltf`` the textures) are copied into it unless
-        they already lie in it.
+        Destination ending in ``.glb`` (one binary file, material images embedded) or
+        ``.gltf`` (JSON plus ``<stem>.bin``).
 
     Returns
     -------
@@ -540,66 +342,30 @@ def write_gltf(pkg: AssetPackage, path) -> list[Path]:
     Raises
     ------
     ValueError
-        For a bad extension, array shape, value or name clash, non-JSON extras, or a
-        texture that is not an 8-bit PNG/JPEG (the message names the file).
-    TypeError
-        When ``extras`` or ``data_maps`` is not a dict.
+        For a bad suffix.
     FileNotFoundError
-        When a texture or data map does not exist.
+        When a texture of the package is not beside ``path``.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".glb", ".gltf"):
         raise ValueError(f"path: expected a .glb or .gltf file name, got {path}")
-    if not isinstance(pkg.name, str) or not pkg.name:
-        raise ValueError(f"name: expected a non-empty string, got {pkg.name!r}")
-    if pkg.up_axis not in ("Y", "Z"):
-        raise ValueError(f"up_axis: expected 'Y' or 'Z', got {pkg.up_axis!r}")
-    if not (math.isfinite(pkg.meters_per_unit) and pkg.meters_per_unit > 0):
-        raise ValueError(f"meters_per_unit: expected a positive number, "
-                         f"got {pkg.meters_per_unit!r}")
-    _check_extras(pkg)
     glb = suffix == ".glb"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    out_dir = path.parent
-    bin_path = path.with_suffix(".bin")
-    resources = _Resources(out_dir, [path] if glb else [path, bin_path])
-
-    # textures: read once, check the format, embed (GLB) or place beside (glTF)
+    folder = path.parent.resolve()
+    shipped = [t for t in pkg.textures() if t not in pkg.frames]
+    for t in shipped:
+        if not (folder / t.file).is_file():
+            raise FileNotFoundError(f"{folder / t.file}: texture {t.file} is not beside "
+                                    f"{path.name} (write the package's textures first)")
     images: list[dict] = []
-    seen: set[Path] = set()
     for slot in ("base_color", "normal", "orm"):
-        src = Path(getattr(pkg.maps, slot))
-        if not src.is_file():
-            raise FileNotFoundError(f"maps.{slot}: no such file {src}")
-        key = src.resolve()
-        if key in seen:
+        t = getattr(pkg.maps, slot)
+        if any(img["texture"] is t for img in images):
             continue
-        seen.add(key)
-        data = src.read_bytes()
-        img = {"key": key, "name": src.stem, "mimeType": _texture_mime_type(src, data)}
-        if glb:
-            img["data"] = data
-        else:
-            img["uri"] = resources.add(src, f"maps.{slot}")
-        images.append(img)
-
-    if not isinstance(pkg.data_maps, dict):
-        raise TypeError(f"data_maps: expected a dict name → file, "
-                         f"got {type(pkg.data_maps).__name__}")
-    data_uris = {}
-    for name, src in pkg.data_maps.items():
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"data_maps: expected non-empty string names, got {name!r}")
-        data_uris[name] = resources.add(Path(src), f"data_maps[{name!r}]")
-    height_uri = None
-    if pkg.maps.height is not None:
-        height_uri = resources.add(Path(pkg.maps.height), "maps.height")
-
-    document, buffer = build_document(pkg, images, data_uris, height_uri)
-
-    for src, dest in resources.copies():
-        copy_file(src, dest)
+        images.append({"texture": t, "data": (folder / t.file).read_bytes()} if glb
+                      else {"texture": t, "uri": quote(t.file)})
+    document, buffer = build_document(pkg, images)
+    bin_path = path.with_suffix(".bin")
     if glb:
         write_bytes(path, glb_bytes(document, buffer))
         written = [path.resolve()]
@@ -608,4 +374,4 @@ def write_gltf(pkg: AssetPackage, path) -> list[Path]:
         write_bytes(bin_path, buffer)
         write_bytes(path, _json_bytes(document, indent=2) + b"\n")
         written = [path.resolve(), bin_path.resolve()]
-    return written + [f for f in resources.files() if f not in written]
+    return written + [folder / t.file for t in shipped]

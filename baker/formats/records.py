@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim import FIXED, FREE
+from baker.package.asset import AssetPackage, CrackGraph
 
 from .atomic import write_text
 
@@ -26,44 +26,36 @@ def _round(a: np.ndarray, digits: int = 7) -> list:
     return np.round(np.asarray(a, np.float64), digits).tolist()
 
 
-def cracks_document(result, package) -> dict:
-    """The crack graph of a bake as a JSON-ready dict (schema in the README).
+def cracks_document(cracks: CrackGraph, meters_per_unit: float = 1.0) -> dict:
+    """The crack graph as a JSON-ready dict (schema in the README).
 
     vertices: 3-D position on the output surface (mesh units) and UV (glTF convention);
     ``boundary``: "fixed", "free" or null.  edges: vertex pairs, birth event (1-based),
     normalised birth time in [0, 1], pass index and opening width (mesh units).
     """
-    res = result.sim
-    roots = np.unique(res.crack_roots) if res.crack_roots.size else np.zeros(0, np.int64)
-    flags = np.zeros(roots.shape[0], np.uint8)
-    if roots.size:  # a root is on a boundary if any of its copies is
-        allf = np.zeros(int(res.vertex_root.max()) + 1, np.uint8)
-        np.bitwise_or.at(allf, res.vertex_root, res.vertex_flags)
-        flags = allf[roots]
-    boundary = np.where(flags & FIXED, "fixed", np.where(flags & FREE, "free", ""))
-    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
-    t_norm = res.crack_time / t_max if t_max > 0 else np.zeros_like(res.crack_time)
     verts = [{"position": p, "uv": u, "boundary": (b or None)}
-             for p, u, b in zip(_round(package.crack_points), _round(package.crack_uv),
-                                boundary.tolist())]
+             for p, u, b in zip(_round(cracks.points), _round(cracks.uv),
+                                np.asarray(cracks.boundary).tolist())]
     edges = [{"vertices": [int(a), int(b)], "birth_event": int(e), "birth_time": float(t),
               "pass": int(p), "opening": float(o)}
-             for (a, b), e, t, p, o in zip(package.crack_edges.tolist(), res.crack_event.tolist(),
-                                           np.round(t_norm, 7).tolist(), res.crack_pass.tolist(),
-                                           np.round(result.openings, 9).tolist())]
+             for (a, b), e, t, p, o in zip(cracks.edges.tolist(),
+                                           np.asarray(cracks.birth_event).tolist(),
+                                           np.round(cracks.birth_time, 7).tolist(),
+                                           np.asarray(cracks.pass_index).tolist(),
+                                           np.round(cracks.opening, 9).tolist())]
     return {"format": CRACKS_FORMAT, "units": {"position": "mesh units",
-                                               "meters_per_unit": package.meters_per_unit,
+                                               "meters_per_unit": meters_per_unit,
                                                "uv": "glTF (0,0) top-left, v down",
                                                "opening": "mesh units",
                                                "birth_time": "normalised simulated time"},
-            "events": int(res.n_events), "vertices": verts, "edges": edges}
+            "events": int(cracks.events), "vertices": verts, "edges": edges}
 
 
-def write_cracks_json(path, result, package) -> Path:
-    path = Path(path)
-    write_text(path, json.dumps(cracks_document(result, package), sort_keys=True,
-                                        indent=1) + "\n")
-    return path
+def write_cracks_json(path, package: AssetPackage) -> Path:
+    """Write ``package.cracks`` as ``cracks.json`` (atomically)."""
+    return write_text(Path(path), json.dumps(cracks_document(package.cracks,
+                                                             package.meters_per_unit),
+                                             sort_keys=True, indent=1) + "\n")
 
 
 def sha256(path) -> str:

@@ -1,4 +1,4 @@
-"""USD writer: an :class:`~baker.package.AssetPackage` as ``.usda``, ``.usdc`` or ``.usdz``.
+"""USD writer: an :class:`~baker.package.asset.AssetPackage` as ``.usda``, ``.usdc`` or ``.usdz``.
 
 Layout of the stage (``<Name>`` is ``pkg.name`` made a valid identifier)::
 
@@ -19,19 +19,20 @@ Layout of the stage (``<Name>`` is ``pkg.name`` made a valid identifier)::
         HeightTex               UsdUVTexture → displacement (r), only with ``maps.height``
 
 Stage metadata: ``upAxis``, ``metersPerUnit``, ``defaultPrim`` (UsdValidation reports each
-missing one, CONVENTIONS.md "USD stage").
+missing one; docs/conventions.md "USD stage").
 
 Texture coordinates.  ``pkg.uv`` follows glTF ((0, 0) top-left, v down); USD's ``st`` has
-its origin at the bottom-left, so ``st = (u, 1 − v)`` (CONVENTIONS.md "UV origin").  The same
+its origin at the bottom-left, so ``st = (u, 1 − v)`` (docs/conventions.md "UV origin").  The same
 flip is applied to the crack curves' ``primvars:st``.
 
 Tangent frame.  ``primvars:tangents`` (float3[], vertex) holds ``pkg.tangents[:, :3]`` and
 ``primvars:tangentSigns`` (float[], vertex) its handedness ``w = ±1``; the bitangent is
-``cross(N, T) · w`` (CONVENTIONS.md "tangent basis").  The tangent points toward +u = +s and
+``cross(N, T) · w`` (docs/conventions.md "tangent basis").  The tangent points toward +u = +s and
 the bitangent toward −v (glTF) = +t (USD), so the frame reads the same in both conventions
 and a +Y-green normal map needs no change beyond the ``st`` flip.  UsdPreviewSurface has no
 tangent input: renderers that derive tangents from ``st`` get the same frame up to the
-MikkTSpace differences noted in :mod:`baker.tangents`; the primvars let a pipeline use ours.
+MikkTSpace differences noted in :mod:`baker.pipeline.tangents`; the primvars let a pipeline
+use ours.
 
 Material.  Every texture input has ``wrapS = wrapT = "repeat"`` set explicitly (readers
 differ on the fallback) and ``sourceColorSpace`` set: "sRGB" for the base colour, "raw" for
@@ -52,16 +53,16 @@ text.  Custom data on the root prim (not the layer) travels with a reference to 
 
 Crack curves are authored with ``purpose = "guide"``: the cracks are already in the
 textures, and drawing the curves over the surface by default would double them.  The
-curves carry no width in :class:`~baker.package.AssetPackage`; ``crack_width`` (mesh units)
+curves carry no width in :class:`~baker.package.asset.AssetPackage`; ``crack_width`` (mesh units)
 defaults to :data:`CRACK_WIDTH_FRACTION` of the mesh's bounding-box diagonal.
 
-Files.  Textures are referenced by ``./<file name>`` relative to the layer.  For ``.usda`` /
-``.usdc`` they are copied beside the layer when they live elsewhere (two different files
-with the same name are an error).  For ``.usdz`` a ``.usdc`` layer and copies of the
-textures are staged in a temporary folder and packaged with ``UsdUtils.
-CreateNewUsdzPackage`` (stored, 64-byte aligned, the layer first).  Every output goes
-through a temporary name in the destination folder and is renamed into place with
-``os.replace``, so a failed write leaves no partial file.
+Files.  Textures are files beside the layer (written first, by
+:func:`baker.formats.write.write_textures`), referenced by ``./<file name>``.  For
+``.usdz`` a ``.usdc`` layer and copies of the textures are staged in a temporary folder and
+packaged with ``UsdUtils.CreateNewUsdzPackage`` (stored, 64-byte aligned, the layer
+first).  Every output goes through a temporary name in the destination folder and is
+renamed into place (:mod:`baker.formats.atomic`), so a failed write leaves no partial
+file.
 
 Determinism.  ``.usda`` and ``.usdc`` bytes depend only on the package (Sdf writes fields
 in a fixed order; nothing time-dependent is written).  The usdz packager stamps each zip
@@ -76,7 +77,6 @@ import json
 import math
 import os
 import re
-import secrets
 import shutil
 import tempfile
 import time
@@ -84,7 +84,9 @@ from pathlib import Path
 
 import numpy as np
 
-from baker.package import AssetPackage
+from baker.package.asset import AssetPackage, Texture
+
+from .atomic import replace_via_temp
 
 #: Formats :func:`write_usd` writes, by file suffix.
 SUFFIXES = (".usda", ".usdc", ".usdz")
@@ -107,7 +109,7 @@ _NORMAL_SCALE_BIAS = {
 
 
 def _require_usd() -> None:
-    """Import pxr or fail with what to install (STYLE.md §4: usd-core is needed only here)."""
+    """Import pxr or fail with what to install (usd-core is needed only when USD is written)."""
     try:
         import pxr.Usd  # noqa: F401
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -122,7 +124,8 @@ def write_usd(pkg: AssetPackage, path, *, crack_width: float | None = None) -> l
     Parameters
     ----------
     pkg : AssetPackage
-        The mesh, its material maps, data maps and crack curves.
+        The mesh, its material maps, data maps and crack curves; its textures must
+        already be written beside ``path`` (:func:`baker.formats.write.write_textures`).
     path : str or os.PathLike
         Destination ending in ``.usda``, ``.usdc`` or ``.usdz``; its folder must exist.
     crack_width : float, optional
@@ -139,11 +142,9 @@ def write_usd(pkg: AssetPackage, path, *, crack_width: float | None = None) -> l
     Raises
     ------
     ValueError
-        For a bad suffix, array shape, index, value, or two different files of one name.
-    TypeError
-        When ``pkg.extras`` is not a dict.
+        For a bad suffix or crack width.
     FileNotFoundError
-        When a texture or the destination folder does not exist.
+        When a texture is not beside ``path`` or the destination folder does not exist.
     ImportError
         When usd-core is not installed.
     """
@@ -154,35 +155,27 @@ def write_usd(pkg: AssetPackage, path, *, crack_width: float | None = None) -> l
         raise ValueError(f"path: expected a name ending in one of {SUFFIXES}, got {str(dest)!r}")
     if not dest.parent.is_dir():
         raise FileNotFoundError(f"path: folder {str(dest.parent)!r} does not exist")
-    _check_package(pkg)
     if crack_width is None:
         lo, hi = pkg.positions.min(axis=0), pkg.positions.max(axis=0)
         crack_width = CRACK_WIDTH_FRACTION * float(np.linalg.norm(hi - lo))
     if not (math.isfinite(crack_width) and crack_width >= 0.0):
         raise ValueError(f"crack_width: expected a finite width ≥ 0, got {crack_width!r}")
-
-    files = _texture_files(pkg)
-    layer = build_layer(pkg, files, crack_width)
+    files = _texture_files(pkg, dest.parent)
+    layer = build_layer(pkg, crack_width)
     if suffix == ".usdz":
         _write_usdz(layer, files, dest)
         return [dest]
-    written = []
-    for src, name in files.items():
-        written.append(_place_beside(src, dest.parent / name))
-    _export_layer(layer, dest)
-    return [dest, *written]
+    replace_via_temp(dest, lambda tmp: _export(layer, tmp, dest), keep_suffix=True)
+    return [dest, *files]
 
 
-def build_layer(pkg: AssetPackage, texture_names: dict[Path, str], crack_width: float):
+def build_layer(pkg: AssetPackage, crack_width: float):
     """Author the asset into a new anonymous ``Sdf.Layer`` (nothing is written to disk).
 
     Parameters
     ----------
     pkg : AssetPackage
-        A package that passed :func:`write_usd`'s checks.
-    texture_names : dict of pathlib.Path to str
-        Absolute source path of each texture / data map → its file name beside the layer
-        (as :func:`write_usd` gathers them).
+        The asset; textures are referenced by their file names beside the layer.
     crack_width : float
         Crack-curve width in mesh units.
 
@@ -202,14 +195,14 @@ def build_layer(pkg: AssetPackage, texture_names: dict[Path, str], crack_width: 
     stage.SetDefaultPrim(root.GetPrim())
     Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
 
-    def rel(src: Path) -> str:
-        return "./" + texture_names[_key(src)]
+    def rel(t: Texture) -> str:
+        return "./" + t.file
 
     mesh = _author_mesh(stage, root.GetPath().AppendChild("Mesh"), pkg)
     material = _author_material(stage, root.GetPath().AppendPath(Sdf.Path("Looks/Material")),
                                 pkg, rel)
     UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
-    if len(pkg.crack_edges):
+    if len(pkg.cracks.edges):
         _author_cracks(stage, root.GetPath().AppendChild("Cracks"), pkg, crack_width)
     _author_custom_data(root.GetPrim(), pkg, rel)
     return layer
@@ -229,92 +222,21 @@ def prim_name(name: str) -> str:
     return "_" + out if out[0].isdigit() else out
 
 
-# --------------------------------------------------------------------------- checks
+# --------------------------------------------------------------------------- files
 
-def _check_array(name: str, a, cols: int, rows: int | None = None, *,
-                 integer: bool = False) -> np.ndarray:
-    a = np.asarray(a)
-    if a.ndim != 2 or a.shape[1] != cols or (rows is not None and a.shape[0] != rows):
-        want = f"({rows if rows is not None else 'N'}, {cols})"
-        raise ValueError(f"{name}: expected shape {want}, got {a.shape}")
-    if integer:
-        if a.size and not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"{name}: expected integers, got {a.dtype}")
-    elif not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected finite values, found NaN or inf")
-    return a
-
-
-def _check_package(pkg: AssetPackage) -> None:
-    """Shapes, index ranges and values of the package (STYLE.md §4: loud at the boundary)."""
-    if not isinstance(pkg.name, str) or not pkg.name:
-        raise ValueError(f"name: expected a non-empty string, got {pkg.name!r}")
-    k = len(_check_array("positions", pkg.positions, 3))
-    if k == 0:
-        raise ValueError("positions: expected at least one vertex")
-    _check_array("normals", pkg.normals, 3, k)
-    tangents = _check_array("tangents", pkg.tangents, 4, k)
-    if np.any(np.abs(np.abs(tangents[:, 3]) - 1.0) > TANGENT_SIGN_TOLERANCE):
-        raise ValueError("tangents: expected handedness w = ±1 in column 3")
-    _check_array("uv", pkg.uv, 2, k)
-    faces = _check_array("faces", pkg.faces, 3, integer=True)
-    if len(faces) == 0:
-        raise ValueError("faces: expected at least one triangle")
-    if faces.min() < 0 or faces.max() >= k:
-        raise ValueError(f"faces: expected vertex indices in [0, {k}), "
-                         f"got [{faces.min()}, {faces.max()}]")
-    p = len(_check_array("crack_points", pkg.crack_points, 3))
-    _check_array("crack_uv", pkg.crack_uv, 2, p)
-    edges = _check_array("crack_edges", pkg.crack_edges, 2, integer=True)
-    if len(edges) and (edges.min() < 0 or edges.max() >= p):
-        raise ValueError(f"crack_edges: expected point indices in [0, {p}), "
-                         f"got [{edges.min()}, {edges.max()}]")
-    if pkg.up_axis not in ("Y", "Z"):
-        raise ValueError(f"up_axis: expected 'Y' or 'Z', got {pkg.up_axis!r}")
-    mpu = pkg.meters_per_unit
-    if not (isinstance(mpu, (int, float)) and math.isfinite(mpu) and mpu > 0):
-        raise ValueError(f"meters_per_unit: expected a finite value > 0, got {mpu!r}")
-    for field in ("height_scale", "height_offset"):
-        v = getattr(pkg.maps, field)
-        if not math.isfinite(v):
-            raise ValueError(f"maps.{field}: expected a finite value, got {v!r}")
-    if not isinstance(pkg.extras, dict):
-        raise TypeError(f"extras: expected a dict, got {type(pkg.extras).__name__}")
-    try:
-        json.dumps(pkg.extras, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"extras: expected JSON-serialisable values without NaN ({exc})") from exc
-
-
-def _key(src) -> Path:
-    return Path(os.path.abspath(src))
-
-
-def _texture_files(pkg: AssetPackage) -> dict[Path, str]:
-    """Source file → file name beside the layer, in the order the asset lists them.
-
-    One source named twice (e.g. the height map also listed as a data map) is shipped once;
-    two different sources with one file name are an error.
-    """
-    m = pkg.maps
-    sources = [("maps.base_color", m.base_color), ("maps.normal", m.normal), ("maps.orm", m.orm)]
-    if m.height is not None:
-        sources.append(("maps.height", m.height))
-    sources += [(f"data_maps[{k!r}]", v) for k, v in pkg.data_maps.items()]
-    files: dict[Path, str] = {}
-    owner: dict[str, str] = {}
-    for what, src in sources:
-        src = _key(src)
-        if not src.is_file():
-            raise FileNotFoundError(f"{what}: file {str(src)!r} does not exist")
-        if src in files:
+def _texture_files(pkg: AssetPackage, folder: Path) -> list[Path]:
+    """The files of the package's textures beside the layer, in the order base colour,
+    normal, ORM, height, data maps (each once); FileNotFoundError for a missing one."""
+    out = []
+    for t in pkg.textures():
+        if any(t is f for f in pkg.frames):
             continue
-        if src.name in owner:
-            raise ValueError(f"{what}: file name {src.name!r} is also used by {owner[src.name]} "
-                             "for a different file; both cannot sit beside the layer")
-        files[src] = src.name
-        owner[src.name] = what
-    return files
+        f = folder / t.file
+        if not f.is_file():
+            raise FileNotFoundError(f"{f}: texture {t.file} is not beside the layer (write "
+                                    f"the package's textures first)")
+        out.append(f)
+    return out
 
 
 # --------------------------------------------------------------------------- authoring
@@ -425,8 +347,8 @@ def _author_cracks(stage, path, pkg: AssetPackage, width: float):
     from pxr import Sdf, UsdGeom, Vt
 
     curves = UsdGeom.BasisCurves.Define(stage, path)
-    edges = np.asarray(pkg.crack_edges, np.int64)
-    points = np.ascontiguousarray(np.asarray(pkg.crack_points)[edges.reshape(-1)], np.float32)
+    edges = pkg.cracks.edges
+    points = np.ascontiguousarray(np.asarray(pkg.cracks.points)[edges.reshape(-1)], np.float32)
     vp = Vt.Vec3fArray.FromNumpy(points)
     widths = Vt.FloatArray([float(width)])
     curves.CreateTypeAttr(UsdGeom.Tokens.linear)
@@ -439,7 +361,7 @@ def _author_cracks(stage, path, pkg: AssetPackage, width: float):
     curves.CreatePurposeAttr(UsdGeom.Tokens.guide)
     UsdGeom.PrimvarsAPI(curves).CreatePrimvar(
         "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(
-        Vt.Vec2fArray.FromNumpy(_st(np.asarray(pkg.crack_uv)[edges.reshape(-1)])))
+        Vt.Vec2fArray.FromNumpy(_st(np.asarray(pkg.cracks.uv)[edges.reshape(-1)])))
     return curves
 
 
@@ -476,46 +398,16 @@ def _author_custom_data(root, pkg: AssetPackage, rel) -> None:
     root.SetCustomDataByKey("crackbake", data)
 
 
-# --------------------------------------------------------------------------- files
+# --------------------------------------------------------------------------- layer files
 
-def _temp_name(dest: Path) -> Path:
-    """An unused name in ``dest``'s folder keeping its suffix (Sdf picks the format by it).
-
-    Not ``mkstemp``: the file would be created 0600 and keep that mode after the rename; the
-    writers create it instead, with the mode the umask gives.
-    """
-    while True:
-        tmp = dest.with_name(f".{dest.stem}.{secrets.token_hex(6)}.tmp{dest.suffix}")
-        if not tmp.exists():
-            return tmp
+def _export(layer, tmp: str, dest: Path) -> None:
+    if not layer.Export(tmp):
+        raise OSError(f"could not write USD layer {str(dest)!r}")
 
 
-def _export_layer(layer, dest: Path) -> None:
-    """Write ``layer`` to ``dest`` in the format of its suffix, through a temporary name."""
-    tmp = _temp_name(dest)
-    try:
-        if not layer.Export(str(tmp)):
-            raise OSError(f"could not write USD layer {str(dest)!r}")
-        os.replace(tmp, dest)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _place_beside(src: Path, dest: Path) -> Path:
-    """Copy ``src`` to ``dest`` (through a temporary name) unless it is already there."""
-    if dest.exists() and os.path.samefile(src, dest):
-        return dest
-    tmp = _temp_name(dest)
-    try:
-        shutil.copyfile(src, tmp)
-        os.replace(tmp, dest)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return dest
-
-
-def _write_usdz(layer, files: dict[Path, str], dest: Path) -> None:
-    """Stage a ``.usdc`` layer and the textures in a temporary folder, package, rename."""
+def _write_usdz(layer, files: list[Path], dest: Path) -> None:
+    """Stage a ``.usdc`` layer and the textures in a temporary folder, package into a
+    temporary file beside ``dest``, rename."""
     from pxr import Sdf, UsdUtils
 
     stamp = time.mktime((*USDZ_ENTRY_TIME, 0, 0, -1))  # local time, as the zip writer reads it
@@ -525,14 +417,16 @@ def _write_usdz(layer, files: dict[Path, str], dest: Path) -> None:
         if not layer.Export(str(staged_layer)):
             raise OSError(f"could not write USD layer {str(staged_layer)!r}")
         staged = [staged_layer]
-        for src, name in files.items():
-            shutil.copyfile(src, folder / name)
-            staged.append(folder / name)
+        for src in files:
+            shutil.copyfile(src, folder / src.name)
+            staged.append(folder / src.name)
         for f in staged:
             os.utime(f, (stamp, stamp))
-        package = folder / (dest.stem + ".usdz")
-        # the staged layer is opened (and cached by Sdf) only for the call; packaging reads
-        # its dependencies from the layer-relative asset paths
-        if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(staged_layer)), str(package)):
-            raise OSError(f"could not package {str(dest)!r}")
-        os.replace(package, dest)
+
+        def package(tmp: str) -> None:
+            # the staged layer is opened (and cached by Sdf) only for the call; packaging
+            # reads its dependencies from the layer-relative asset paths
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(staged_layer)), tmp):
+                raise OSError(f"could not package {str(dest)!r}")
+
+        replace_via_temp(dest, package, keep_suffix=True)

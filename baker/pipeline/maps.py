@@ -1,25 +1,29 @@
-"""Assembling the baked maps from a cracked simulation mesh S and the output mesh L.
+"""The baked maps: what each one is (:data:`MAPS`), the raster channels they are made
+from (:data:`CHANNELS`), and :func:`finish_maps`, which turns the padded raster into
+:class:`BakedMap` arrays — in memory; writing files is the formats' job.
 
-Every S face lies inside one L face (``face_param``) and each S corner has barycentric
-coordinates there (``corner_bary``), so its UV in L's atlas is exact:
-``uv = Σ_j b_j · uv_L[j]``, and each S face is drawn inside the chart of its L face —
-seams included, no search (the shared parameterisation, docs/baker.md).
+=============  ========  =====================================================  ==========
+map            channels  content                                                stored as
+=============  ========  =====================================================  ==========
+crack_mask     1         crack coverage 0–1 (walls, or anti-aliased lines)      png8
+normal         3         tangent-space normal, OpenGL (+Y) or DirectX (−Y);      png8
+                         texel t = (n + 1) / 2, renormalised per texel
+ao             1         ambient occlusion from crack depth (1 = open)          png8
+crack_age      1         normalised birth time of the nearest crack (0–1)       png16
+cell_id        1         one value in [0, 1) per crack-bounded cell             png16
+depth          1         crack depth below the surface, mesh units              png16/exr
+curl           1         curl lift of crack rims, mesh units                    png16/exr
+height         1         curl − depth + detail of S over L, mesh units          png16/exr
+=============  ========  =====================================================  ==========
 
-What is drawn, in L's UV space:
+Every map is a data map (linear, no sRGB tag; docs/conventions.md, "colour spaces").  A
+``png16`` depth, curl or height map is normalised to [0, 1] and carries its ``range``
+(value = lo + texel · (hi − lo), mesh units); ``exr`` stores mesh units as they are.
 
-* the surface of S after gap widening and curling.  Widening moves vertices along the
-  surface; the UV of a moved vertex moves with it through its L face's Jacobian
-  ``∂uv/∂p``, so the widened surface leaves *gaps* in UV space exactly where the cracks
-  opened;
-* the side walls (sim.post.side_walls) fill those gaps: rims at the displaced UVs of the
-  crack sides, bottoms at the UVs of the original crack line.
-
-Per-corner attributes: crack mask (0 surface, 1 wall), depth (0 … wall depth), the
-tangent-space normal (the world normal of the cracked geometry expressed in L's tangent
-frame, renormalised per texel after interpolation), curl height, the detail height of S
-over L (non-zero when S was lifted onto the input surface), crack age (normalised birth
-time of the crack edge for walls, of the nearest crack for the surface) and a per-cell
-value in [0, 1).
+A new map: add a :class:`MapSpec` to :data:`MAPS`, compute its texels in
+:func:`finish_maps` (from the raster channels; a new per-corner quantity needs a channel
+here and its value in :mod:`baker.pipeline.assembly`), and ship it from
+:func:`baker.package.gather.gather` (material slot or data map, named by the profiles).
 """
 
 from __future__ import annotations
@@ -27,174 +31,117 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.ndimage import gaussian_filter
 
-from sim import SimResult, post
-from sim.post import vertex_normals
-from sim.post.walls import Walls
+from .settings import BakeSettings
 
-from .tangents import TangentFrames
-
-# Attribute channels of the rasterised buffer.
+#: Attribute channels of the rasterised buffer, in order.
+CHANNELS = ("mask", "depth", "nx", "ny", "nz", "curl", "detail", "age", "cell")
 CH_MASK, CH_DEPTH, CH_NX, CH_NY, CH_NZ, CH_CURL, CH_DETAIL, CH_AGE, CH_CELL = range(9)
-N_CHANNELS = 9
+N_CHANNELS = len(CHANNELS)
 
 
 @dataclass(frozen=True)
-class OutputMesh:
-    """L with its atlas: ``positions`` (n, 3) and ``faces`` (m, 3) of the welded mesh the
-    simulation mesh refines; ``atlas_faces`` (m, 3) into atlas vertices with ``uv`` (k, 2)
-    (glTF convention) and ``vmapping`` (k,) atlas vertex → L vertex; ``frames`` per atlas
-    vertex."""
+class MapSpec:
+    """What a map holds: ``channels``, ``unit`` of its values, the ``encoding`` of its
+    file (``"png8"``, ``"png16"``, or ``"data"``: png16 normalised or exr by
+    ``BakeSettings.data_format``), its ``role`` in the manifest and a one-line
+    ``description``."""
 
-    positions: np.ndarray
-    faces: np.ndarray
-    atlas_faces: np.ndarray
-    uv: np.ndarray
-    vmapping: np.ndarray
-    frames: TangentFrames
+    name: str
+    channels: int
+    unit: str
+    encoding: str
+    role: str
+    description: str
+
+
+MAPS: dict[str, MapSpec] = {s.name: s for s in (
+    MapSpec("crack_mask", 1, "coverage", "png8", "crack mask", "crack coverage 0–1"),
+    MapSpec("normal", 3, "unit vector", "png8", "normal",
+            "tangent-space normal, texel = (n + 1) / 2"),
+    MapSpec("ao", 1, "occlusion", "png8", "occlusion", "ambient occlusion from crack depth"),
+    MapSpec("crack_age", 1, "normalised time", "png16", "crack age",
+            "normalised birth time of the nearest crack"),
+    MapSpec("cell_id", 1, "cell value", "png16", "cell id", "one value in [0, 1) per cell"),
+    MapSpec("depth", 1, "mesh units", "data", "crack depth", "crack depth below the surface"),
+    MapSpec("curl", 1, "mesh units", "data", "curl height", "curl lift of crack rims"),
+    MapSpec("height", 1, "mesh units", "data", "height", "curl − depth + detail over L"),
+)}
+#: The colour space every baked map is written in (PNG: no colour chunk; EXR: linear).
+MAP_COLORSPACE = "linear"
 
 
 @dataclass(frozen=True)
-class Drawable:
-    """Unshared triangles to rasterise: ``uv`` (3T, 2), ``attributes`` (3T, C) float32."""
+class BakedMap:
+    """One baked map in memory.
 
-    uv: np.ndarray
-    attributes: np.ndarray
+    Attributes
+    ----------
+    spec : MapSpec — what it is.
+    texels : (R, R, C) float32 — exactly the values its file stores: in [0, 1] for PNG
+        encodings, mesh units for EXR.
+    encoding : "png8", "png16" or "exr".
+    range : (lo, hi) or None — value = lo + texel · (hi − lo); None when the texels are
+        the values (EXR).
+    colorspace : the image writers' colour space (:data:`MAP_COLORSPACE`).
+    """
+
+    spec: MapSpec
+    texels: np.ndarray
+    encoding: str
+    range: tuple[float, float] | None
+    colorspace: str = MAP_COLORSPACE
 
     @property
-    def faces(self) -> np.ndarray:
-        return np.arange(self.uv.shape[0], dtype=np.int64).reshape(-1, 3)
+    def name(self) -> str:
+        return self.spec.name
+
+    def values(self) -> np.ndarray:
+        """(R, R, C) float64 values in the map's unit (range applied)."""
+        t = self.texels.astype(np.float64)
+        if self.range is None:
+            return t
+        lo, hi = self.range
+        return lo + t * (hi - lo)
 
 
-def cell_values(cell_ids: np.ndarray) -> np.ndarray:
-    """A deterministic pseudo-random value in [0, 1) per cell id (golden-ratio hashing)."""
-    return np.mod(cell_ids.astype(np.float64) * 0.6180339887498949 + 0.1234, 1.0)
+def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float) -> dict[str, BakedMap]:
+    """Every map of :data:`MAPS` from the padded raster ``vals`` (R, R, N_CHANNELS).
 
-
-def _uv_jacobians(L: OutputMesh) -> np.ndarray:
-    """(m, 2, 3) ∂uv/∂p of each L face (maps in-plane 3-D offsets to UV offsets)."""
-    p = L.positions[L.faces]
-    t = L.uv[L.atlas_faces]
-    e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=1)  # (m, 2, 3)
-    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)  # (m, 2(uv), 2(edges))
-    gram = np.einsum("mik,mjk->mij", e, e)
-    ginv = np.linalg.inv(gram)
-    return np.einsum("mue,mef,mfk->muk", d, ginv, e)
-
-
-def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarray,
-                      curl_height: np.ndarray, walls: Walls | None,
-                      normal_sign: float = 1.0) -> Drawable:
-    """Per-corner UVs and attributes of the cracked surface and its walls.
-
-    Parameters
-    ----------
-    L : the output mesh with its atlas and tangent frames.
-    res : the simulation result on S (original positions, crack record, parameterisation).
-    surface_positions : (N, 3) S vertex positions after widening and curling.
-    curl_height : (N,) curl lift per S vertex (0 without curling).
-    walls : side walls, or None (thin-line cracks: nothing is widened).
-    normal_sign : +1 for OpenGL (+Y) normal maps, −1 for DirectX (−Y).
+    ``h`` is S's mean edge length (mesh units): the AO saturates at the wall depth
+    ``wall_depth · h``.  AO darkens texels by crack coverage, half at the rim and fully at
+    the bottom, blurred by ``ao_radius_px`` (at 2048², scaled), then scaled by
+    ``ao_strength``.
     """
-    faces = res.faces
-    M = faces.shape[0]
-    lf = res.face_param
-    bary = res.corner_bary  # (M, 3, 3)
-    uv0 = np.einsum("mkj,mjd->mkd", bary, L.uv[L.atlas_faces[lf]])  # (M, 3, 2)
-    J = _uv_jacobians(L)[lf]  # (M, 2, 3)
-    P0 = res.positions
-    disp = surface_positions - P0
-    uv = uv0 + np.einsum("mud,mkd->mku", J, disp[faces])
-    # L's frame and surface point at each S corner
-    fr = L.frames
-    corner_atlas = L.atlas_faces[lf]  # (M, 3)
+    mask = np.clip(vals[..., CH_MASK], 0.0, 1.0)
+    n = vals[..., CH_NX:CH_NZ + 1]
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    depth = np.maximum(vals[..., CH_DEPTH], 0.0)
+    curl = np.maximum(vals[..., CH_CURL], 0.0)
+    height = curl - depth + vals[..., CH_DETAIL]
+    dmax = max(settings.wall_depth * h, 1e-12)
+    occ = mask * (0.5 + 0.5 * np.clip(depth / dmax, 0, 1))
+    if settings.ao_radius_px > 0:
+        occ = np.maximum(occ, gaussian_filter(occ, settings.ao_radius_px * settings.resolution / 2048))
+    ao = 1.0 - settings.ao_strength * np.clip(occ, 0.0, 1.0)
 
-    def interp(a):  # (k, 3) per atlas vertex → (M, 3, 3) per S corner
-        return np.einsum("mkj,mjd->mkd", bary, a[corner_atlas])
-
-    Tn, Bn, Nn = interp(fr.tangents[:, :3]), interp(fr.bitangents), interp(fr.normals)
-    pL = np.einsum("mkj,mjd->mkd", bary, L.positions[L.faces[lf]])
-    detail = np.einsum("mkd,mkd->mk", P0[faces] - pL, Nn)
-    n_world = vertex_normals(surface_positions, faces)[faces]  # (M, 3, 3); cracks stay sharp
-
-    # crack age: nearest crack edge's birth (walls: their own edge's)
-    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
-    age_norm = (res.crack_time / t_max) if t_max > 0 else np.zeros_like(res.crack_time)
-    if res.crack_roots.shape[0]:
-        mids = P0[res.crack_roots].mean(axis=1)
-        _, near = cKDTree(mids).query(P0)
-        v_age = age_norm[near]
-    else:
-        v_age = np.ones(P0.shape[0])
-    cells = cell_values(post.cells(res))
-
-    attr = np.zeros((M, 3, N_CHANNELS), np.float32)
-    attr[:, :, CH_NX:CH_NZ + 1] = _tangent_space(n_world, Tn, Bn, Nn, normal_sign)
-    attr[:, :, CH_CURL] = curl_height[faces]
-    attr[:, :, CH_DETAIL] = detail
-    attr[:, :, CH_AGE] = v_age[faces]
-    attr[:, :, CH_CELL] = cells[:, None]
-    uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
-    if walls is not None and walls.faces.shape[0]:
-        wuv, wat = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells,
-                          normal_sign)
-        uvs.append(wuv)
-        attrs.append(wat)
-    return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32))
-
-
-def _tangent_space(n, T, B, N, sign):
-    ts = np.stack([np.einsum("...d,...d->...", n, T), sign * np.einsum("...d,...d->...", n, B),
-                   np.einsum("...d,...d->...", n, N)], axis=-1)
-    return ts / np.maximum(np.linalg.norm(ts, axis=-1, keepdims=True), 1e-12)
-
-
-def side_faces(res: SimResult) -> np.ndarray:
-    """(E, 2) the surface face holding each crack edge's side a / side b (−1 if none)."""
-    faces = res.faces
-    n = np.int64(res.positions.shape[0])
-    he = (faces.astype(np.int64) * n + np.roll(faces, -1, axis=1)).ravel()  # a→b keys
-    order = np.argsort(he, kind="stable")
-    keys = he[order]
-    out = -np.ones((res.crack_roots.shape[0], 2), np.int64)
-    for s, side in enumerate((res.crack_side_a, res.crack_side_b)):
-        a, b = side[:, 0].astype(np.int64), side[:, 1].astype(np.int64)
-        for q in (a * n + b, b * n + a):
-            i = np.clip(np.searchsorted(keys, q), 0, keys.size - 1)
-            hit = (keys[i] == q) & (a >= 0) & (out[:, s] < 0)
-            out[hit, s] = order[i[hit]] // 3
+    texels = {"crack_mask": mask[..., None], "normal": np.clip(0.5 * n + 0.5, 0, 1),
+              "ao": ao[..., None], "crack_age": np.clip(vals[..., CH_AGE], 0, 1),
+              "cell_id": np.clip(vals[..., CH_CELL], 0, 1)}
+    out = {k: BakedMap(MAPS[k], _hwc(t), MAPS[k].encoding,
+                       (-1.0, 1.0) if k == "normal" else (0.0, 1.0))
+           for k, t in texels.items()}
+    for key, arr in (("depth", depth), ("curl", curl), ("height", height)):
+        if settings.data_format == "exr":
+            out[key] = BakedMap(MAPS[key], _hwc(arr.astype(np.float32)), "exr", None)
+        else:
+            lo, hi = float(arr.min()), float(arr.max())
+            norm = (arr - lo) / (hi - lo) if hi > lo else np.zeros_like(arr)
+            out[key] = BakedMap(MAPS[key], _hwc(norm), "png16", (lo, hi))
     return out
 
 
-def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign):
-    """UVs and attributes of wall triangles, each mapped through the surface face on its
-    side of the crack: rims at that face's displaced corner UVs, bottoms at its original
-    (crack-line) UVs."""
-    sf = side_faces(res)
-    f = sf[walls.face_edge, walls.face_side]  # (W,)
-    keep = f >= 0
-    wf, f = walls.faces[keep], f[keep]
-    edge = walls.face_edge[keep]
-    fv = res.faces[f]  # (W, 3) the surface face's vertices
-    src = walls.source_vertex[wf]  # (W, 3) rim: surface vertex, bottom: −1
-    rim = src >= 0
-    root_f = res.vertex_root[fv]
-    corner = np.where(rim, np.argmax(fv[:, None, :] == src[:, :, None], axis=2),
-                      np.argmax(root_f[:, None, :] == walls.vertex_root[wf][:, :, None], axis=2))
-    rows = np.repeat(f[:, None], 3, axis=1)
-    wuv = np.where(rim[..., None], uv[rows, corner], uv0[rows, corner])
-    wp = walls.positions[wf]
-    fn = np.cross(wp[:, 1] - wp[:, 0], wp[:, 2] - wp[:, 0])
-    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
-    W = wf.shape[0]
-    wat = np.zeros((W, 3, N_CHANNELS), np.float32)
-    wat[..., CH_MASK] = 1.0
-    wat[..., CH_DEPTH] = walls.depth[wf]
-    wat[..., CH_NX:CH_NZ + 1] = _tangent_space(np.repeat(fn[:, None], 3, axis=1),
-                                               Tn[rows, corner], Bn[rows, corner],
-                                               Nn[rows, corner], sign)
-    wat[..., CH_CURL] = np.where(rim, curl_height[np.maximum(src, 0)], 0.0)
-    wat[..., CH_AGE] = age_norm[edge][:, None]
-    wat[..., CH_CELL] = cells[f][:, None]
-    return wuv.reshape(-1, 2), wat.reshape(-1, N_CHANNELS)
+def _hwc(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, np.float32)
+    return a[..., None] if a.ndim == 2 else a

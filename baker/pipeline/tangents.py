@@ -5,8 +5,8 @@ The frame follows MikkTSpace's construction: per face, the tangent and bitangent
 directions of increasing u and of increasing v on the surface (from the UV derivatives);
 per vertex they are accumulated with corner-angle weights, Gram–Schmidt-orthogonalised
 against the vertex normal, and the handedness ``w = sign((N × T) · B)`` records mirrored
-UVs (bitangent = (N × T)·w, CONVENTIONS.md).  It is not bit-identical to the reference
-MikkTSpace library (which also merges identical tangent spaces across a vertex's faces
+UVs (bitangent = (N × T)·w; docs/conventions.md, "tangent basis").  It is not
+bit-identical to the reference MikkTSpace library (which also merges identical tangent spaces across a vertex's faces
 and handles degenerate UVs in its own way; no maintained Python binding of it installs
 here), so the exporters write these tangents explicitly and engines use them instead of
 recomputing: baker and renderer then agree by construction.

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 _INSTALL_HINT = (
-    "baker.raster needs an OpenGL 3.3 context through EGL. Install moderngl "
+    "baker.pipeline.raster needs an OpenGL 3.3 context through EGL. Install moderngl "
     "(pip install 'moderngl>=5.10,<6') and an EGL driver: on Debian/Ubuntu "
     "`apt-get install libegl1 libgl1-mesa-dri` gives Mesa's llvmpipe software renderer "
     "(no GPU needed); on a GPU machine install its driver with EGL support."

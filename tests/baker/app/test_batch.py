@@ -1,4 +1,4 @@
-"""Batch bakes (baker.batch): failures isolated, resumable re-runs, SIGKILL recovery,
+"""Batch bakes (baker.app.batch): failures isolated, resumable re-runs, SIGKILL recovery,
 parallel workers giving the same bytes as one process."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import time
 from pathlib import Path
 
 import pytest
-from baker.formats.records import sha256
 from conftest import REPO
 
-from baker.batch import JOB_FILE, ManifestError, run_batch
+from baker.app.batch import JOB_FILE, ManifestError, run_batch
+from baker.formats.records import sha256
 
 pytestmark = pytest.mark.usefixtures("gl")  # every test bakes through a real EGL context
 
@@ -136,7 +136,7 @@ def test_sigkill_mid_run_then_rerun_completes(first):
     d, _, snap, _ = first
     (d / "killed.toml").write_text(manifest_text("killed", corrupt=False))
     out = d / "killed"
-    code = f"from baker.batch import run_batch; run_batch({str(d / 'killed.toml')!r})"
+    code = f"from baker.app.batch import run_batch; run_batch({str(d / 'killed.toml')!r})"
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
     try:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from conftest import egl_or_skip
 
-from baker.cli import main
+from baker.app.cli import main
 
 TINY = ["--set", "bake.resolution=64", "--set", "bake.sim_triangles=1500",
         "--set", "bake.supersample=1", "--quiet"]
@@ -66,7 +66,7 @@ def test_bad_preset_and_bad_input_exit_codes(tmp_path, capsys):
 
 
 def test_console_script_runs():
-    r = subprocess.run([sys.executable, "-m", "baker.cli", "presets"], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "baker.app.cli", "presets"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0 and "mud" in r.stdout
 
@@ -75,7 +75,7 @@ def test_progress_lines_when_not_a_terminal_and_quiet_silences(tmp_path, capsys)
     egl_or_skip()
     assert main(["bake", "--out", str(tmp_path / "a"), *TINY[:-1]]) == 0
     err = capsys.readouterr().err
-    for stage in ("load", "unwrap", "simulate", "post", "rasterize", "write"):
+    for stage in ("load", "unwrap", "simulate", "post", "rasterize", "maps", "write"):
         assert f"mud: {stage}" in err
     assert main(["bake", "--out", str(tmp_path / "b"), *TINY]) == 0
     assert capsys.readouterr().err == ""

@@ -1,4 +1,4 @@
-"""Presets (baker.presets): every built-in preset loads, round-trips through TOML, merges
+"""Presets (baker.app.presets): every built-in preset loads, round-trips through TOML, merges
 with ``extends``, rejects bad files with errors naming the file and key, takes overrides,
 and bakes end to end at a tiny size with a non-empty crack mask."""
 
@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from baker.pipeline.bake import bake
 from conftest import egl_or_skip
 
-from baker import presets as P
-from baker.presets import (
+from baker.app.builtin_assets import ASSET_KINDS, build_asset
+from baker.app.presets import (
     PresetError,
     apply_overrides,
-    build_asset,
+    builtin_dir,
     list_presets,
     load_preset,
     resolve_dict,
@@ -37,7 +36,7 @@ def test_list_presets_names_every_builtin_with_a_description():
 def test_builtin_loads_and_round_trips(name, tmp_path):
     p = load_preset(name)
     assert p.name == name and p.description and p.scale
-    assert p.passes() and all(fields for _, fields, _ in p.passes())
+    assert p.passes() and all(ps.fields for ps in p.passes())
     text = to_toml(p)
     f = tmp_path / f"{name}.toml"
     f.write_text(text)
@@ -49,7 +48,8 @@ def test_builtin_loads_and_round_trips(name, tmp_path):
 
 def test_preset_contents():
     mud = load_preset("mud")
-    (params, fields, reset), = mud.passes()
+    (ps,) = mud.passes()
+    params, fields, reset = ps.params, ps.fields, ps.reset_stress
     assert not reset
     assert params.alpha == 0.85 and mud.bake.mask_mode == "gaps" and mud.bake.finish
     assert type(fields[0]).__name__ == "UniformShrinkage" and fields[0].jitter == 0.05
@@ -57,14 +57,14 @@ def test_preset_contents():
     assert load_preset("mud-curled").bake.curl_lift > 0
     glaze = load_preset("crackle-glaze")
     assert glaze.sim.residual_constant == 0.25 and glaze.bake.mask_mode == "lines"
-    assert glaze.fixed.selector == "below" and glaze.passes()[0][1][0].rate > 0
+    assert glaze.fixed.selector == "below" and glaze.passes()[0].fields[0].rate > 0
     assert load_preset("glass-impact").sim.toughness == 1.5
     # a fixed selector marks the cup's base rim only
-    a = build_asset(glaze)
+    a = build_asset(glaze.asset, glaze.asset_name)
     mask = glaze.fixed_selector()(a.positions, a.faces)
     assert mask.any() and np.all(a.positions[mask, 2] <= glaze.fixed.height)
     assert load_preset("mud").fixed_selector() is None
-    grain = load_preset("wood-grain").passes()[0][1][0]
+    grain = load_preset("wood-grain").passes()[0].fields[0]
     assert np.allclose(np.abs(grain.direction), (1, 0, 0))  # tension across a y grain
 
 
@@ -74,21 +74,21 @@ def test_two_passes(tmp_path):
                  'sim = { alpha = 0.5 }\n[[fields]]\ntype = "uniform"\n'
                  '[[fields]]\ntype = "rings"\npass = 1\ncenter = [0, 0, 0]\naxis = [0, 0, 1]\n')
     p = load_preset(f)
-    (s0, f0, r0), (s1, f1, r1) = p.passes()
+    (s0, f0, r0), (s1, f1, r1) = [(q.params, q.fields, q.reset_stress) for q in p.passes()]
     assert (r0, r1) == (False, True)
     assert (s0.alpha, s1.alpha, s1.toughness) == (0.85, 0.5, 1.1)
     assert [type(x).__name__ for x in f0 + f1] == ["UniformShrinkage", "Rings"]
-    assert p.reset_stress() == [False, True]
     g = tmp_path / "again.toml"
     g.write_text(to_toml(p))
     assert load_preset(g) == p
 
 
 def test_build_asset_kinds(tmp_path):
-    for kind in P.ASSET_KINDS:
+    for kind in ASSET_KINDS:
         f = tmp_path / f"{kind}.toml"
         f.write_text(f'[asset]\nkind = "{kind}"\ncells = 10\naround = 12\nup = 6\nsubdivisions = 2\n')
-        m = build_asset(load_preset(f))
+        q = load_preset(f)
+        m = build_asset(q.asset, q.asset_name)
         assert m.faces.shape[0] > 20 and np.isfinite(m.positions).all()
         if kind == "bump":
             assert m.positions[:, 2].max() > 0.2
@@ -107,7 +107,7 @@ def test_extends_merges_recursively(tmp_path):
     # a built-in parent by name
     (tmp_path / "m.toml").write_text('extends = "mud"\n[colors]\nsurface = [0.1, 0.2, 0.3]\n')
     m = load_preset(tmp_path / "m.toml")
-    assert m.colors().surface == (0.1, 0.2, 0.3) and m.fields == load_preset("mud").fields
+    assert m.colors.surface == (0.1, 0.2, 0.3) and m.fields == load_preset("mud").fields
 
 
 def test_extends_cycle_is_an_error(tmp_path):
@@ -178,7 +178,7 @@ def test_overrides():
                                 "colors.surface=[0.5,0.4,0.3]", "fields.0.initial=0.8",
                                 "fixed.selector=open", "bake.output_faces=none"])
     assert p.sim.alpha == 0.5 and p.bake.resolution == 512
-    assert p.colors().surface == (0.5, 0.4, 0.3) and dict(p.fields[0].params)["initial"] == 0.8
+    assert p.colors.surface == (0.5, 0.4, 0.3) and dict(p.fields[0].params)["initial"] == 0.8
     assert p.fixed_selector() is not None and p.bake.output_faces is None
     assert load_preset("mud").sim.alpha == 0.85  # the file is untouched
     assert apply_overrides(p, ["sim.toughness=1.1"]).sim.toughness == 1.1
@@ -197,17 +197,12 @@ def test_bad_override_errors(item, key):
 
 
 @pytest.mark.parametrize("name", BUILTIN)
-def test_every_preset_bakes_at_a_tiny_size(gl, name, tmp_path):
-    import OpenImageIO as oiio
-    from baker.pipeline.bake import bake
+def test_every_preset_bakes_at_a_tiny_size(gl, name):
+    from baker.app.api import bake_asset
 
-    from baker.formats import images  # noqa: F401  (OpenImageIO is a baker dependency)
-
-    p = apply_overrides(name, TINY)
-    res = bake(build_asset(p), tmp_path / name, passes=p.passes(), settings=p.bake_settings(),
-               seed=1, fixed_selector=p.fixed_selector())
-    assert res.sim.crack_roots.shape[0] > 0
-    mask = oiio.ImageBuf(str(res.files["crack_mask"])).get_pixels()
+    res = bake_asset(None, name, overrides=TINY, seed=1).result
+    assert res.sim.crack_roots.shape[0] > 0 and res.name == name
+    mask = res.maps["crack_mask"].texels
     assert mask.shape[:2] == (64, 64) and mask.max() > 0.5 and mask.mean() > 0.001
 
 
@@ -216,19 +211,18 @@ def test_image_stress_first_pass_cracks_the_dark_letters(tmp_path):
     word in a band across the middle, sampled through the output atlas), so its cracks lie
     in that band; pass 1 (reset, inverted image) cracks the surroundings."""
     egl_or_skip()
+    from baker.app.api import bake_asset
     from baker.formats.images import read_grayscale
+    from baker.package.cracks import crack_curves
     from baker.pipeline.fields import face_weights
 
-    from baker.package import crack_curves
-
-    p = apply_overrides("image-stress", ["bake.resolution=64", "bake.sim_triangles=6000",
-                                         "bake.supersample=1"])
-    result = bake(build_asset(p), tmp_path, passes=p.passes(), settings=p.bake_settings(),
-                  seed=1, fixed_selector=p.fixed_selector())
+    result = bake_asset(None, "image-stress", overrides=["bake.resolution=64",
+                                                        "bake.sim_triangles=6000",
+                                                        "bake.supersample=1"], seed=1).result
     res = result.sim
     _, uv, edges = crack_curves(result)
     # the image's darkness under each crack edge, through the atlas (charts may be rotated)
-    dark = face_weights(read_grayscale(P.PRESET_DIR / "image-stress.png"), uv[edges].mean(axis=1))
+    dark = face_weights(read_grayscale(builtin_dir() / "image-stress.png"), uv[edges].mean(axis=1))
     first, second = res.crack_pass == 0, res.crack_pass == 1
     assert first.sum() > 20 and second.sum() > 20
     assert np.mean(dark[first] > 0.5) > 2 * np.mean(dark[second] > 0.5)

@@ -1,8 +1,8 @@
-"""Turntable previews of baked assets (baker.preview).
+"""Turntable previews of baked assets (baker.app.preview).
 
 One real bake (an icosphere under uniform shrinkage, 128² maps) exported as ``.glb``,
 ``.gltf`` and ``.usdz`` serves every test.  The GL tests skip only when
-:class:`baker.raster.EGLUnavailable` is raised, with its message as the reason.
+:class:`baker.pipeline.raster.EGLUnavailable` is raised, with its message as the reason.
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ import shutil
 
 import numpy as np
 import pytest
+from conftest import mud_passes
+
 from baker.app.preview import BACKGROUND, PreviewError, encode_srgb, render_preview
 from baker.formats.images import read_image, write_png8
 
@@ -20,20 +22,20 @@ VIEWS = 3
 
 @pytest.fixture(scope="module")
 def asset(gl, tmp_path_factory):
-    from baker.pipeline.bake import BakeSettings, bake
+    from baker.formats.write import write_package
+    from baker.package.gather import gather
+    from baker.pipeline.bake import bake
     from baker.pipeline.load import load_mesh_arrays
-
-    from baker.export import export_asset
-    from sim import SimParams, UniformShrinkage, primitives
+    from baker.pipeline.settings import BakeSettings
+    from sim import primitives
 
     tmp = tmp_path_factory.mktemp("preview")
     pos, faces = primitives.icosphere(2)
     pos = pos * (1 + 0.02 * np.sin(5 * pos[:, :1]))
-    res = bake(load_mesh_arrays(pos, faces, name="ball"), tmp / "bake",
-               passes=[(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])],
+    res = bake(load_mesh_arrays(pos, faces, name="ball"), passes=mud_passes(),
                settings=BakeSettings(resolution=128, sim_triangles=3000, output_faces=None),
                seed=1)
-    ex = export_asset(res, tmp / "out", formats=("glb", "gltf", "usdz"))
+    ex = write_package(gather(res), tmp / "out", formats=("glb", "gltf", "usdz"))
     return tmp, ex
 
 

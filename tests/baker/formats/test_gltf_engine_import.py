@@ -12,12 +12,14 @@ import subprocess
 import time
 
 import pytest
-from baker.pipeline.bake import BakeSettings, bake
-from baker.pipeline.load import load_mesh_arrays
-from conftest import egl_or_skip
+from conftest import egl_or_skip, mud_passes
 
-from baker.export import export_asset
-from sim import SimParams, UniformShrinkage, primitives
+from baker.formats.write import write_package
+from baker.package.gather import gather
+from baker.pipeline.bake import bake
+from baker.pipeline.load import load_mesh_arrays
+from baker.pipeline.settings import BakeSettings
+from sim import primitives
 
 GODOT = shutil.which("godot3-server")
 
@@ -52,11 +54,10 @@ func _init():
 def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
     egl_or_skip()
     pos, faces = primitives.plane(8, jitter=0.0)
-    res = bake(load_mesh_arrays(pos, faces, name="tile"), tmp_path / "bake",
-               passes=[(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])],
+    res = bake(load_mesh_arrays(pos, faces, name="tile"), passes=mud_passes(),
                settings=BakeSettings(resolution=128, sim_triangles=2000, output_faces=None),
                seed=1)
-    ex = export_asset(res, tmp_path / "out", formats=("glb",))
+    ex = write_package(gather(res), tmp_path / "out", formats=("glb",))
     proj = tmp_path / "proj"
     proj.mkdir()
     (proj / "project.godot").write_text('config_version=4\n\n[application]\n'

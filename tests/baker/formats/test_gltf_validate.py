@@ -13,7 +13,7 @@ import sys
 import pytest
 from conftest import REPO
 
-from baker.cli import main
+from baker.app.cli import main
 from baker.formats import gltf_validate as vg
 
 needs_npm = pytest.mark.skipif(shutil.which("node") is None or shutil.which("npm") is None,

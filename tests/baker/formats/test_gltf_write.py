@@ -1,5 +1,6 @@
 """The glTF writer: Khronos validator (0 errors, 0 warnings), trimesh round trip, the JSON
-it writes, byte determinism, data maps in extras and the refusal of non-8-bit textures."""
+it writes, byte determinism, data maps in extras, and the package checks (written once,
+in baker.package.asset) that refuse what glTF cannot hold."""
 
 from __future__ import annotations
 
@@ -11,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from baker.formats.gltf_write import texture_mime_type, write_gltf
-from baker.pipeline.tangents import tangent_frames
-from baker.formats.images import write_exr, write_png8, write_png16
 
 from baker.formats import gltf_validate as vg
-from baker.package import AssetPackage, MaterialMaps
+from baker.formats.gltf_write import write_gltf
+from baker.formats.images import read_image, stored_values
+from baker.formats.write import write_textures
+from baker.package.asset import AssetPackage, CrackGraph, MaterialMaps, Texture
+from baker.pipeline.tangents import tangent_frames
 
 HAS_NODE = shutil.which("node") is not None
 needs_node = pytest.mark.skipif(not HAS_NODE, reason="Node.js (`node`) is not on PATH, so the "
@@ -44,11 +46,15 @@ def grid_patch(n: int, x0: float, mirrored: bool):
     return pos, faces, uv
 
 
-def make_package(folder: Path, *, name: str = "slab", base_color: Path | None = None,
-                 **overrides) -> AssetPackage:
-    """Two UV islands (one mirrored), MikkTSpace-style tangents, four textures and three
-    data maps written into ``folder``, and five crack segments."""
-    folder.mkdir(parents=True, exist_ok=True)
+def tex(file: str, pixels, encoding: str = "png8", colorspace: str = "linear",
+        role: str = "test") -> Texture:
+    px = np.asarray(pixels, np.float32)
+    return Texture(file, px[..., None] if px.ndim == 2 else px, encoding, colorspace, role)
+
+
+def make_package(*, name: str = "slab", **overrides) -> AssetPackage:
+    """Two UV islands (one mirrored), MikkTSpace-style tangents, three material textures,
+    a height map and three data maps (in memory), and five crack segments."""
     p0, f0, uv0 = grid_patch(6, 0.0, False)
     p1, f1, uv1 = grid_patch(6, 1.0, True)
     pos = np.concatenate([p0, p1])
@@ -56,30 +62,30 @@ def make_package(folder: Path, *, name: str = "slab", base_color: Path | None = 
     uv = np.concatenate([uv0, uv1])
     frames = tangent_frames(pos, faces, uv)
     rng = np.random.default_rng(7)
-    paths = {k: folder / f"{name}_{k}.png" for k in ("BaseColor", "Normal",
-                                                      "OcclusionRoughnessMetallic")}
-    write_png8(paths["BaseColor"], rng.random((TEX, TEX, 3)), "sRGB")
-    write_png8(paths["Normal"], np.tile([0.5, 0.5, 1.0], (TEX, TEX, 1)), "linear")
-    write_png8(paths["OcclusionRoughnessMetallic"], rng.random((TEX, TEX, 3)), "linear")
-    data = {"crack_mask": folder / f"{name}_crack_mask.png",
-            "cell_id": folder / f"{name}_cell_id.png",
-            "depth": folder / f"{name}_depth.exr"}
-    write_png8(data["crack_mask"], rng.random((TEX, TEX)), "raw")
-    write_png16(data["cell_id"], rng.random((TEX, TEX)), "raw")
-    write_exr(data["depth"], rng.random((TEX, TEX)).astype(np.float32), "raw")
-    height = folder / f"{name}_height.png"
-    write_png16(height, rng.random((TEX, TEX)), "raw")
-    maps = MaterialMaps(base_color=base_color or paths["BaseColor"], normal=paths["Normal"],
-                        orm=paths["OcclusionRoughnessMetallic"], height=height,
-                        height_scale=0.02, height_offset=-0.01)
-    crack_points = pos[[3, 10, 17, 24, 60, 61, 62]]
-    crack_uv = uv[[3, 10, 17, 24, 60, 61, 62]]
-    crack_edges = np.array([[0, 1], [1, 2], [2, 3], [4, 5], [5, 6]], np.int64)
-    pkg = AssetPackage(name=name, positions=pos, normals=frames.normals,
-                       tangents=frames.tangents, uv=uv, faces=faces, maps=maps, data_maps=data,
-                       crack_points=crack_points, crack_uv=crack_uv, crack_edges=crack_edges,
-                       extras={"preset": "mud", "seed": 1})
-    return dataclasses.replace(pkg, **overrides)
+    maps = MaterialMaps(
+        base_color=tex(f"{name}_BaseColor.png", rng.random((TEX, TEX, 3)), colorspace="sRGB"),
+        normal=tex(f"{name}_Normal.png", np.tile([0.5, 0.5, 1.0], (TEX, TEX, 1))),
+        orm=tex(f"{name}_OcclusionRoughnessMetallic.png", rng.random((TEX, TEX, 3))),
+        height=tex(f"{name}_height.png", rng.random((TEX, TEX)), "png16"),
+        height_scale=0.02, height_offset=-0.01)
+    data = {"crack_mask": tex(f"{name}_crack_mask.png", rng.random((TEX, TEX))),
+            "cell_id": tex(f"{name}_cell_id.png", rng.random((TEX, TEX)), "png16"),
+            "depth": tex(f"{name}_depth.exr", rng.random((TEX, TEX)), "exr")}
+    pick = [3, 10, 17, 24, 60, 61, 62]
+    edges = np.array([[0, 1], [1, 2], [2, 3], [4, 5], [5, 6]], np.int64)
+    cracks = CrackGraph(pos[pick], uv[pick], edges, np.array([""] * 7), np.arange(1, 6),
+                        np.linspace(0.2, 1.0, 5), np.zeros(5, np.int64), np.full(5, 0.01), 5)
+    kw = dict(name=name, file_stem=name, positions=pos, normals=frames.normals,
+              tangents=frames.tangents, uv=uv, faces=faces, maps=maps, data_maps=data,
+              cracks=cracks, extras={"preset": "mud", "seed": 1})
+    kw.update(overrides)
+    return AssetPackage(**kw)
+
+
+def write(pkg: AssetPackage, path: Path) -> list[Path]:
+    """The textures, then the asset (what baker.formats.write.write_package does)."""
+    write_textures(pkg, path.parent)
+    return write_gltf(pkg, path)
 
 
 def read_document(path: Path) -> tuple[dict, bytes]:
@@ -125,8 +131,8 @@ def assert_valid(path: Path) -> vg.GltfReport:
 def exported(tmp_path_factory):
     """The test package written as .glb and .gltf (inputs in a separate folder)."""
     root = tmp_path_factory.mktemp("gltf")
-    pkg = make_package(root / "src")
-    files = {ext: write_gltf(pkg, root / ext / f"slab.{ext}") for ext in ("glb", "gltf")}
+    pkg = make_package()
+    files = {ext: write(pkg, root / ext / f"slab.{ext}") for ext in ("glb", "gltf")}
     return pkg, files
 
 
@@ -186,7 +192,7 @@ def test_trimesh_reads_the_mesh_material_and_uv(exported, ext):
     doc, buf = read_document(path)
     pbr = doc["materials"][0]["pbrMetallicRoughness"]
     src = doc["textures"][pbr["baseColorTexture"]["index"]]["source"]
-    assert image_bytes(doc, buf, path, src) == pkg.maps.base_color.read_bytes()
+    assert image_bytes(doc, buf, path, src) == (path.parent / pkg.maps.base_color.file).read_bytes()
     try:
         import PIL  # noqa: F401  trimesh decodes textures with Pillow when installed
     except ImportError:
@@ -242,17 +248,17 @@ def test_crack_lines_primitive(exported, ext):
     assert lines["mode"] == 1 and "material" not in lines
     assert set(lines["attributes"]) == {"POSITION", "TEXCOORD_0"}
     ind = doc["accessors"][lines["indices"]]
-    assert ind["componentType"] == 5125 and ind["count"] == 2 * len(pkg.crack_edges)
+    assert ind["componentType"] == 5125 and ind["count"] == 2 * len(pkg.cracks.edges)
     np.testing.assert_array_equal(accessor_array(doc, buf, lines["indices"]).reshape(-1, 2),
-                                  pkg.crack_edges)
+                                  pkg.cracks.edges)
     np.testing.assert_allclose(accessor_array(doc, buf, lines["attributes"]["TEXCOORD_0"]),
-                               pkg.crack_uv, rtol=0, atol=F32_ATOL)
+                               pkg.cracks.uv, rtol=0, atol=F32_ATOL)
     trimesh = pytest.importorskip("trimesh")
     path3d = trimesh.load(files[ext][0], force="scene").geometry[f"{pkg.name}_cracks"]
     # trimesh 5.2 reads a LINES primitive as one polyline through all its vertices (it
     # ignores the indices), so only the vertices are comparable there
     assert isinstance(path3d, trimesh.path.Path3D)
-    np.testing.assert_allclose(path3d.vertices, pkg.crack_points, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(path3d.vertices, pkg.cracks.points, rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("ext", EXTS)
@@ -265,8 +271,9 @@ def test_data_maps_listed_in_extras_and_shipped(exported, ext):
     for name, uri in cb["data_maps"].items():
         shipped = path.parent / uri
         assert shipped.is_file() and shipped in files[ext]
-        assert shipped.read_bytes() == pkg.data_maps[name].read_bytes()
-    assert cb["height"] == {"uri": pkg.maps.height.name, "scale": 0.02, "offset": -0.01}
+        t = pkg.data_maps[name]
+        np.testing.assert_array_equal(read_image(shipped)[0], stored_values(t.pixels, t.encoding))
+    assert cb["height"] == {"uri": pkg.maps.height.file, "scale": 0.02, "offset": -0.01}
     assert (path.parent / cb["height"]["uri"]).is_file()
     assert cb["normal_green_down"] is False
     assert cb["preset"] == "mud" and cb["seed"] == 1
@@ -279,19 +286,20 @@ def test_data_maps_listed_in_extras_and_shipped(exported, ext):
 def test_written_file_lists(exported):
     pkg, files = exported
     glb, gltf = files["glb"], files["gltf"]
-    assert glb[0].suffix == ".glb" and len(glb) == 1 + len(pkg.data_maps) + 1   # + height
+    shipped = 3 + 1 + len(pkg.data_maps)          # material, height, data maps
+    assert glb[0].suffix == ".glb" and len(glb) == 1 + shipped
     assert gltf[0].suffix == ".gltf" and gltf[1] == gltf[0].with_suffix(".bin")
-    assert len(gltf) == 2 + 3 + len(pkg.data_maps) + 1
-    assert len(set(gltf)) == len(gltf)
-    assert sorted(p.name for p in gltf[0].parent.iterdir()) == sorted(p.name for p in gltf)
+    assert len(gltf) == 2 + shipped and len(set(gltf)) == len(gltf)
+    for listed in (glb, gltf):
+        assert sorted(p.name for p in listed[0].parent.iterdir()) == sorted(p.name for p in listed)
 
 
 @pytest.mark.parametrize("ext", EXTS)
 def test_bytes_are_deterministic(tmp_path, ext):
-    pkg = make_package(tmp_path / "src")
-    a = write_gltf(pkg, tmp_path / "a" / f"slab.{ext}")
-    b = write_gltf(pkg, tmp_path / "b" / f"slab.{ext}")
-    again = write_gltf(pkg, tmp_path / "a" / f"slab.{ext}")
+    pkg = make_package()
+    a = write(pkg, tmp_path / "a" / f"slab.{ext}")
+    b = write(pkg, tmp_path / "b" / f"slab.{ext}")
+    again = write(pkg, tmp_path / "a" / f"slab.{ext}")
     assert [p.name for p in a] == [p.name for p in b] == [p.name for p in again]
     for x, y in zip(a, b):
         assert x.read_bytes() == y.read_bytes(), x.name
@@ -302,11 +310,11 @@ def test_bytes_are_deterministic(tmp_path, ext):
 
 @needs_node
 def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
-    pkg = make_package(tmp_path / "src")
+    pkg = make_package()
     maps = MaterialMaps(pkg.maps.base_color, pkg.maps.normal, pkg.maps.orm,
                         normal_green_down=True)
     pkg = dataclasses.replace(pkg, maps=maps, up_axis="Z", meters_per_unit=0.01)
-    path = write_gltf(pkg, tmp_path / "out" / "slab.glb")[0]
+    path = write(pkg, tmp_path / "out" / "slab.glb")[0]
     assert_valid(path)
     doc, _ = read_document(path)
     assert doc["extras"]["crackbake"]["normal_green_down"] is True
@@ -329,8 +337,7 @@ def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
 def test_uint32_indices_above_uint16_range(tmp_path):
     """65 535 vertices still fit uint16 (max index 65 534, below the restart value);
     65 536 need uint32."""
-    base = make_package(tmp_path / "src", data_maps={}, crack_edges=np.zeros((0, 2), np.int64),
-                        crack_points=np.zeros((0, 3)), crack_uv=np.zeros((0, 2)))
+    base = make_package(data_maps={}, cracks=CrackGraph())
     def pad(a, k):
         return np.concatenate([a, np.repeat(a[-1:], k - len(a), axis=0)])
 
@@ -339,7 +346,7 @@ def test_uint32_indices_above_uint16_range(tmp_path):
         pkg = dataclasses.replace(base, positions=pad(base.positions, k),
                                   normals=pad(base.normals, k), tangents=pad(base.tangents, k),
                                   uv=pad(base.uv, k), faces=faces)
-        path = write_gltf(pkg, tmp_path / f"k{k}" / "big.glb")[0]
+        path = write(pkg, tmp_path / f"k{k}" / "big.glb")[0]
         doc, buf = read_document(path)
         prim = doc["meshes"][0]["primitives"][0]
         assert len(doc["meshes"]) == 1
@@ -349,47 +356,44 @@ def test_uint32_indices_above_uint16_range(tmp_path):
             assert_valid(path)
 
 
-def test_textures_inside_the_output_folder_are_referenced_in_place(tmp_path):
-    out = tmp_path / "asset"
-    pkg = make_package(out / "textures")
-    files = write_gltf(pkg, out / "slab.gltf")
-    doc, _ = read_document(files[0])
-    assert [i["uri"] for i in doc["images"]] == [
-        f"textures/{p.name}" for p in (pkg.maps.base_color, pkg.maps.normal, pkg.maps.orm)]
-    assert doc["extras"]["crackbake"]["data_maps"]["depth"] == "textures/slab_depth.exr"
-    assert sorted(p.name for p in out.iterdir()) == ["slab.bin", "slab.gltf", "textures"]
+def test_textures_must_be_written_first(tmp_path):
+    pkg = make_package()
+    with pytest.raises(FileNotFoundError, match="slab_BaseColor.png"):
+        write_gltf(pkg, tmp_path / "slab.glb")
+    assert list(tmp_path.iterdir()) == []
 
 
 # --------------------------------------------------------------------------- refusals
 
-@pytest.mark.parametrize("ext", EXTS)
-def test_16_bit_base_color_is_refused_naming_the_file(tmp_path, ext):
-    bad = tmp_path / "src" / "deep_BaseColor.png"
-    bad.parent.mkdir()
-    write_png16(bad, np.full((8, 8, 3), 0.5), "sRGB")
-    pkg = make_package(tmp_path / "src", base_color=bad)
-    with pytest.raises(ValueError, match="deep_BaseColor.png") as err:
-        write_gltf(pkg, tmp_path / "out" / f"slab.{ext}")
-    assert "16-bit" in str(err.value)
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+def test_16_bit_base_color_is_refused_naming_the_file():
+    deep = tex("deep_BaseColor.png", np.full((8, 8, 3), 0.5), "png16", "sRGB")
+    maps = dataclasses.replace(make_package().maps, base_color=deep)
+    with pytest.raises(ValueError, match="maps.base_color.*8-bit PNG.*png16"):
+        make_package(maps=maps)
 
 
-def test_texture_formats(tmp_path):
-    png = tmp_path / "a.png"
-    write_png8(png, np.zeros((4, 4)), "raw")
-    assert texture_mime_type(png) == "image/png"
-    jpeg8 = tmp_path / "a.jpg"
-    jpeg8.write_bytes(b"\xff\xd8\xff\xe0\x00\x04ab\xff\xc0\x00\x0b\x08\x00\x04\x00\x04\x01"
-                      b"\x01\x11\x00\xff\xd9")
-    assert texture_mime_type(jpeg8) == "image/jpeg"
-    jpeg12 = tmp_path / "b.jpg"
-    jpeg12.write_bytes(jpeg8.read_bytes().replace(b"\xc0\x00\x0b\x08", b"\xc1\x00\x0b\x0c"))
-    with pytest.raises(ValueError, match=r"b\.jpg.*12-bit"):
-        texture_mime_type(jpeg12)
-    exr = tmp_path / "c.exr"
-    write_exr(exr, np.zeros((4, 4), np.float32), "raw")
-    with pytest.raises(ValueError, match=r"c\.exr.*not a PNG or JPEG"):
-        texture_mime_type(exr)
+@pytest.mark.parametrize("args, match", [
+    (("a.exr", np.zeros((4, 4, 1)), "png8", "raw", "x"), "suffix"),
+    (("a.png", np.zeros((4, 4, 5)), "png8", "raw", "x"), "1 ≤ C ≤ 4"),
+    (("a.png", np.full((4, 4, 1), np.nan), "png8", "raw", "x"), "finite"),
+    (("sub/a.png", np.zeros((4, 4, 1)), "png8", "raw", "x"), "plain file name"),
+    (("a.png", np.zeros((4, 4, 1)), "png8", "xyz", "x"), "colorspace"),
+])
+def test_bad_textures_are_refused(args, match):
+    with pytest.raises(ValueError, match=match):
+        Texture(*args)
+
+
+def test_two_textures_with_one_name_are_refused():
+    pkg = make_package()
+    clash = tex("slab_crack_mask.png", np.zeros((4, 4)))
+    with pytest.raises(ValueError, match="slab_crack_mask.png: two different textures"):
+        dataclasses.replace(pkg, data_maps={**pkg.data_maps, "other": clash})
+
+
+def bad_cracks(p):
+    c = p.cracks
+    return dataclasses.replace(c, edges=c.edges + len(c.points))
 
 
 @pytest.mark.parametrize("field, bad, match", [
@@ -398,23 +402,18 @@ def test_texture_formats(tmp_path):
      "handedness"),
     ("uv", lambda p: p.uv[:-1], "uv: expected"),
     ("faces", lambda p: p.faces + len(p.positions), "faces: expected indices"),
-    ("crack_edges", lambda p: p.crack_edges + len(p.crack_points),
-     "crack_edges: expected indices"),
+    ("cracks", bad_cracks, "cracks.edges: expected indices"),
     ("extras", lambda p: {"data_maps": 1}, "reserved"),
     ("extras", lambda p: {"x": float("nan")}, "extras"),
     ("up_axis", lambda p: "X", "up_axis"),
+    ("meters_per_unit", lambda p: -1.0, "meters_per_unit"),
 ])
-def test_bad_packages_are_refused(tmp_path, field, bad, match):
-    pkg = make_package(tmp_path / "src")
+def test_bad_packages_are_refused(field, bad, match):
+    pkg = make_package()
     with pytest.raises(ValueError, match=match):
-        write_gltf(dataclasses.replace(pkg, **{field: bad(pkg)}), tmp_path / "out" / "slab.glb")
-    assert not (tmp_path / "out" / "slab.glb").exists()
+        dataclasses.replace(pkg, **{field: bad(pkg)})
 
 
-def test_bad_path_and_missing_texture(tmp_path):
-    pkg = make_package(tmp_path / "src")
+def test_bad_path_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"\.glb or \.gltf"):
-        write_gltf(pkg, tmp_path / "slab.obj")
-    maps = MaterialMaps(tmp_path / "missing.png", pkg.maps.normal, pkg.maps.orm)
-    with pytest.raises(FileNotFoundError, match="missing.png"):
-        write_gltf(dataclasses.replace(pkg, maps=maps), tmp_path / "o" / "s.glb")
+        write_gltf(make_package(), tmp_path / "slab.obj")

@@ -2,8 +2,8 @@
 
 The asset is synthetic: two 4×4 UV-mapped grids in the y = 0 plane (the second with
 mirrored u, so the tangent handedness takes both signs), tangents from
-:func:`baker.tangents.tangent_frames`, 8×8 textures, a 16-bit height map, one data map and
-three crack segments.
+:func:`baker.pipeline.tangents.tangent_frames`, 8×8 textures, a 16-bit height map, one data
+map and three crack segments.
 """
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 pytest.importorskip("pxr", reason='needs usd-core: pip install "usd-core>=26.8,<27"')
 
-from baker.formats.usd_write import write_usd
-from baker.pipeline.tangents import tangent_frames
-from baker.formats.images import write_png8, write_png16
-from baker.formats.usd_validate import validate_usd
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
 
-from baker.package import AssetPackage, MaterialMaps
+from baker.formats.images import decode_image, stored_values
+from baker.formats.usd_validate import validate_usd
+from baker.formats.usd_write import write_usd
+from baker.formats.write import write_textures
+from baker.package.asset import AssetPackage, CrackGraph, MaterialMaps, Texture
+from baker.pipeline.tangents import tangent_frames
 
 FORMATS = ("usda", "usdc", "usdz")
 #: float32 storage of float64 inputs (relative round-off ~6e-8; values here are O(1)).
@@ -48,10 +49,14 @@ def _grid(n: int, x0: float, u0: float, u1: float):
     return pos, np.array(faces, np.int64), uv
 
 
-def make_package(folder: Path, *, name="3 rock-wall", height=True, green_down=False,
-                 cracks=True, up_axis="Y") -> AssetPackage:
-    """The synthetic asset; its textures are written to ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
+def tex(file: str, pixels, encoding: str = "png8", colorspace: str = "linear") -> Texture:
+    px = np.asarray(pixels, np.float32)
+    return Texture(file, px[..., None] if px.ndim == 2 else px, encoding, colorspace, "test")
+
+
+def make_package(*, name="3 rock-wall", height=True, green_down=False, cracks=True,
+                 up_axis="Y") -> AssetPackage:
+    """The synthetic asset, in memory."""
     p1, f1, t1 = _grid(4, 0.0, 0.0, 0.5)
     p2, f2, t2 = _grid(4, 1.25, 1.0, 0.5)  # mirrored island: handedness −1
     pos = np.vstack([p1, p2])
@@ -59,37 +64,42 @@ def make_package(folder: Path, *, name="3 rock-wall", height=True, green_down=Fa
     uv = np.vstack([t1, t2])
     fr = tangent_frames(pos, faces, uv)
     rng = np.random.default_rng(3)
-    write_png8(folder / "Rock_BaseColor.png", rng.random((8, 8, 3)), "sRGB")
-    write_png8(folder / "Rock_Normal.png", np.tile([0.5, 0.5, 1.0], (8, 8, 1)), "linear")
-    write_png8(folder / "Rock_OcclusionRoughnessMetallic.png",
-               np.tile([1.0, 0.8, 0.0], (8, 8, 1)), "linear")
-    write_png16(folder / "Rock_Height.png", rng.random((8, 8)), "linear")
-    write_png16(folder / "Rock_Depth.png", rng.random((8, 8)), "linear")
     maps = MaterialMaps(
-        base_color=folder / "Rock_BaseColor.png", normal=folder / "Rock_Normal.png",
-        orm=folder / "Rock_OcclusionRoughnessMetallic.png",
-        height=folder / "Rock_Height.png" if height else None,
+        base_color=tex("Rock_BaseColor.png", rng.random((8, 8, 3)), colorspace="sRGB"),
+        normal=tex("Rock_Normal.png", np.tile([0.5, 0.5, 1.0], (8, 8, 1))),
+        orm=tex("Rock_OcclusionRoughnessMetallic.png", np.tile([1.0, 0.8, 0.0], (8, 8, 1))),
+        height=tex("Rock_Height.png", rng.random((8, 8)), "png16") if height else None,
         height_scale=0.02, height_offset=-0.01, normal_green_down=green_down)
-    cp = np.array([[0.1, 0.0, 0.1], [0.5, 0.0, 0.5], [0.9, 0.0, 0.2], [1.5, 0.0, 0.5]])
-    cu = np.array([[0.05, 0.1], [0.25, 0.5], [0.45, 0.2], [0.8, 0.5]])
-    ce = np.array([[0, 1], [1, 2], [2, 3]]) if cracks else np.zeros((0, 2), np.int64)
+    depth = tex("Rock_Depth.png", rng.random((8, 8)), "png16")
+    crack_graph = CrackGraph()
+    if cracks:
+        cp = np.array([[0.1, 0.0, 0.1], [0.5, 0.0, 0.5], [0.9, 0.0, 0.2], [1.5, 0.0, 0.5]])
+        cu = np.array([[0.05, 0.1], [0.25, 0.5], [0.45, 0.2], [0.8, 0.5]])
+        crack_graph = CrackGraph(cp, cu, np.array([[0, 1], [1, 2], [2, 3]]), np.array([""] * 4),
+                                 np.arange(1, 4), np.ones(3), np.zeros(3, np.int64),
+                                 np.zeros(3), 3)
     return AssetPackage(
-        name=name, positions=pos, normals=fr.normals, tangents=fr.tangents, uv=uv,
-        faces=faces, maps=maps, data_maps={"depth": folder / "Rock_Depth.png"},
-        crack_points=cp, crack_uv=cu, crack_edges=ce, up_axis=up_axis,
-        meters_per_unit=0.01, extras=EXTRAS)
+        name=name, file_stem="rock", positions=pos, normals=fr.normals, tangents=fr.tangents,
+        uv=uv, faces=faces, maps=maps, data_maps={"depth": depth}, cracks=crack_graph,
+        up_axis=up_axis, meters_per_unit=0.01, extras=EXTRAS)
+
+
+def write(pkg: AssetPackage, path: Path) -> list[Path]:
+    """The textures beside ``path``, then the asset (what write_package does)."""
+    write_textures(pkg, path.parent)
+    return write_usd(pkg, path)
 
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
-    """The package and each format written once (textures live in another folder)."""
+    """The package and each format written once, each in its own folder."""
     root = tmp_path_factory.mktemp("usd")
-    pkg = make_package(root / "textures")
+    pkg = make_package()
     out = {}
     for fmt in FORMATS:
         folder = root / fmt
         folder.mkdir()
-        out[fmt] = write_usd(pkg, folder / f"rock.{fmt}")
+        out[fmt] = write(pkg, folder / f"rock.{fmt}")
     return pkg, out
 
 
@@ -145,8 +155,8 @@ def test_validator_reports_compressed_usdz(written, tmp_path):
 
 
 def test_green_down_normal_map_flips_green_and_only_warns(tmp_path):
-    pkg = make_package(tmp_path / "tex", green_down=True)
-    path = write_usd(pkg, tmp_path / "rock.usda")[0]
+    pkg = make_package(green_down=True)
+    path = write(pkg, tmp_path / "rock.usda")[0]
     stage = _open(path)
     tex = _textures(stage)["NormalTex"]
     assert tuple(tex.GetInput("scale").Get()) == (2, -2, 2, 1)
@@ -267,16 +277,17 @@ def test_texture_paths_resolve(written, fmt):
                "ORMTex": pkg.maps.orm, "HeightTex": pkg.maps.height}
     for name, shader in _textures(stage).items():
         asset = shader.GetInput("file").Get()
-        assert asset.path == "./" + Path(sources[name]).name  # layer-relative
+        assert asset.path == "./" + sources[name].file  # layer-relative
         assert asset.resolvedPath, f"{name}: {asset.path} does not resolve"
         if fmt == "usdz":
-            assert asset.resolvedPath == f"{layer_path}[{Path(sources[name]).name}]"
+            assert asset.resolvedPath == f"{layer_path}[{sources[name].file}]"
             blob = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(asset.resolvedPath))
             data = bytes(memoryview(blob.GetBuffer()))
         else:
-            assert Path(asset.resolvedPath) == layer_path.parent / Path(sources[name]).name
+            assert Path(asset.resolvedPath) == layer_path.parent / sources[name].file
             data = Path(asset.resolvedPath).read_bytes()
-        assert data == Path(sources[name]).read_bytes()
+        t = sources[name]
+        assert_array_equal(decode_image(data, t.file), stored_values(t.pixels, t.encoding))
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
@@ -288,23 +299,23 @@ def test_crack_curves(written, fmt):
     assert curves.GetTypeAttr().Get() == "linear"
     assert curves.GetWrapAttr().Get() == "nonperiodic"
     counts = np.array(curves.GetCurveVertexCountsAttr().Get())
-    assert len(counts) == len(pkg.crack_edges) and np.all(counts == 2)
-    ends = pkg.crack_edges.reshape(-1)
-    assert_allclose(np.array(curves.GetPointsAttr().Get()), pkg.crack_points[ends],
+    assert len(counts) == len(pkg.cracks.edges) and np.all(counts == 2)
+    ends = pkg.cracks.edges.reshape(-1)
+    assert_allclose(np.array(curves.GetPointsAttr().Get()), pkg.cracks.points[ends],
                     atol=F32_ATOL)
     widths = np.array(curves.GetWidthsAttr().Get())
     assert len(widths) == 1 and widths[0] > 0
     assert curves.GetWidthsInterpolation() == "constant"
     st = UsdGeom.PrimvarsAPI(curves).GetPrimvar("st")
     assert st.GetInterpolation() == "vertex"
-    uv = pkg.crack_uv[ends]
+    uv = pkg.cracks.uv[ends]
     assert_allclose(np.array(st.Get()), np.column_stack([uv[:, 0], 1 - uv[:, 1]]),
                     atol=F32_ATOL)
 
 
 def test_no_cracks_no_height(tmp_path):
-    pkg = make_package(tmp_path / "tex", height=False, cracks=False, up_axis="Z")
-    path = write_usd(pkg, tmp_path / "rock.usdc")[0]
+    pkg = make_package(height=False, cracks=False, up_axis="Z")
+    path = write(pkg, tmp_path / "rock.usdc")[0]
     stage = _open(path)
     assert UsdGeom.GetStageUpAxis(stage) == "Z"
     assert not stage.GetPrimAtPath("/_3_rock_wall/Cracks")
@@ -347,59 +358,43 @@ def test_layer_files_beside_and_atomic(written):
             "Rock_OcclusionRoughnessMetallic.png", "Rock_Height.png", "Rock_Depth.png"]
         # nothing else left behind (no temporary names)
         assert sorted(p.name for p in folder.iterdir()) == sorted(f.name for f in files)
-    assert sorted(p.name for p in out["usdz"][0].parent.iterdir()) == ["rock.usdz"]
+    left = sorted(p.name for p in out["usdz"][0].parent.iterdir())   # the textures and the usdz
+    assert left == sorted([f.name for f in out["usda"][1:]] + ["rock.usdz"])
 
 
-def test_textures_already_beside_are_not_copied(tmp_path):
-    pkg = make_package(tmp_path)  # textures in the destination folder
-    before = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.png")}
-    files = write_usd(pkg, tmp_path / "rock.usda")
-    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.png")} == before
-    assert len(files) == 6 and validate_usd(files[0]).errors == []
+def test_textures_must_be_written_first(tmp_path):
+    with pytest.raises(FileNotFoundError, match="Rock_BaseColor.png"):
+        write_usd(make_package(), tmp_path / "rock.usda")
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_deterministic_bytes(written, tmp_path, fmt):
     # usdc embeds nothing time-dependent; the usdz packager copies file mtimes into the zip
-    # headers, which the writer pins (export_usd.USDZ_ENTRY_TIME)
+    # headers, which the writer pins (usd_write.USDZ_ENTRY_TIME)
     pkg, out = written
-    again = write_usd(pkg, tmp_path / f"rock.{fmt}")[0]
+    again = write(pkg, tmp_path / f"rock.{fmt}")[0]
     assert again.read_bytes() == out[fmt][0].read_bytes()
 
 
 def test_rewrite_replaces(tmp_path):
-    pkg = make_package(tmp_path / "tex")
+    pkg = make_package()
     path = tmp_path / "rock.usda"
-    write_usd(pkg, path)
+    write(pkg, path)
     first = path.read_bytes()
-    write_usd(make_package(tmp_path / "tex", cracks=False), path)
+    write(make_package(cracks=False), path)
     assert path.read_bytes() != first and b"BasisCurves" not in path.read_bytes()
 
 
 # --------------------------------------------------------------------------- bad input
 
 def test_bad_inputs(tmp_path):
-    pkg = make_package(tmp_path / "tex")
+    pkg = make_package()
     with pytest.raises(ValueError, match="path"):
         write_usd(pkg, tmp_path / "rock.gltf")
     with pytest.raises(FileNotFoundError, match="folder"):
         write_usd(pkg, tmp_path / "missing" / "rock.usda")
-    bad = AssetPackage(**{**pkg.__dict__, "uv": pkg.uv[:-1]})
-    with pytest.raises(ValueError, match="uv"):
-        write_usd(bad, tmp_path / "rock.usda")
-    bad = AssetPackage(**{**pkg.__dict__, "faces": pkg.faces + len(pkg.positions)})
-    with pytest.raises(ValueError, match="faces"):
-        write_usd(bad, tmp_path / "rock.usda")
-    nan = pkg.positions.copy()
-    nan[0, 0] = np.nan
-    with pytest.raises(ValueError, match="positions"):
-        write_usd(AssetPackage(**{**pkg.__dict__, "positions": nan}), tmp_path / "rock.usda")
-    with pytest.raises(ValueError, match="up_axis"):
-        write_usd(AssetPackage(**{**pkg.__dict__, "up_axis": "X"}), tmp_path / "rock.usda")
-    other = tmp_path / "other"
-    other.mkdir()
-    write_png16(other / "Rock_Height.png", np.zeros((4, 4)), "linear")
-    clash = AssetPackage(**{**pkg.__dict__, "data_maps": {"h": other / "Rock_Height.png"}})
-    with pytest.raises(ValueError, match="Rock_Height.png"):
-        write_usd(clash, tmp_path / "rock.usda")
+    write_textures(pkg, tmp_path)
+    with pytest.raises(ValueError, match="crack_width"):
+        write_usd(pkg, tmp_path / "rock.usda", crack_width=float("nan"))
     assert not list(tmp_path.glob("*.usd*")) and not list(tmp_path.glob(".*"))

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from baker.formats.images import read_grayscale, write_png8
 from baker.pipeline.fields import face_weights, sample_bilinear
-
 from sim import CrackMesh, Masked, SimParams, UniformShrinkage, primitives, simulate
 from sim.fields import face_centroid_uv
 

@@ -1,24 +1,29 @@
-"""The baking pipeline end to end, through real moderngl EGL contexts and real files."""
+"""The baking pipeline end to end, in memory, through real moderngl EGL contexts."""
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
+import os
 
 import numpy as np
 import pytest
-from baker.pipeline.bake import BakeSettings, bake
-from baker.pipeline.load import load_mesh_arrays
-from baker.pipeline.tangents import tangent_frames
-from baker.formats.images import read_image
 from conftest import egl_or_skip, shared_mesh
 
-from baker.pipeline import bake as bake_mod
-from baker.pipeline import maps, raster
+from baker.pipeline import assembly, maps, raster
+from baker.pipeline import output_mesh as output_mesh_mod
+from baker.pipeline.bake import bake
+from baker.pipeline.load import load_mesh_arrays
+from baker.pipeline.output_mesh import OutputMesh
+from baker.pipeline.settings import BakeSettings, Pass
+from baker.pipeline.tangents import tangent_frames
 from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives
 from sim.crack import CrackPolicy, crack_node
 
-MUD = [(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])]
+MUD = [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
+
+
+def texels(result, key: str):
+    """(R, R, C) the texels of a baked map (what its file would store)."""
+    return result.maps[key].texels
 
 
 def plane_L(cells: int):
@@ -26,7 +31,7 @@ def plane_L(cells: int):
     pos, faces = primitives.plane(cells, jitter=0.0)
     uv = np.column_stack([pos[:, 0] + 0.5, 0.5 - pos[:, 1]])
     fr = tangent_frames(pos, faces, uv)
-    return maps.OutputMesh(pos, faces, faces, uv, np.arange(len(pos)), fr), pos, faces
+    return OutputMesh(pos, faces, faces, uv, np.arange(len(pos)), fr), pos, faces
 
 
 def test_one_straight_crack_is_a_line_in_the_mask():
@@ -44,8 +49,8 @@ def test_one_straight_crack_is_a_line_in_the_mask():
     res = Simulation(mesh).result()
     assert res.crack_roots.shape[0] >= 8
     R = 128
-    mask = bake_mod._line_mask(L, res, BakeSettings(resolution=R, mask_mode="lines",
-                                                    line_width_px=1.5, supersample=4))
+    mask = assembly.line_mask(L, res, BakeSettings(resolution=R, mask_mode="lines",
+                                                   line_width_px=1.5, supersample=4))
     cols = (np.arange(R) + 0.5) / R - 0.5  # x of texel centres
     rows = 0.5 - (np.arange(R) + 0.5) / R  # y of texel centres (v down)
     X, Y = np.meshgrid(cols, rows)
@@ -63,7 +68,7 @@ def test_uncracked_flat_mesh_has_flat_normal_and_zero_depth():
     egl_or_skip()
     L, pos, faces = plane_L(8)
     res = Simulation(CrackMesh(pos, faces)).result()
-    draw = maps.surface_and_walls(L, res, res.positions, np.zeros(len(pos)), None)
+    draw = assembly.surface_and_walls(L, res, res.positions, np.zeros(len(pos)), None)
     ras = raster.rasterize(draw.uv, draw.attributes, draw.faces, 64, supersample=2)
     inside = ras.coverage > 0.999
     assert inside.mean() > 0.95
@@ -84,10 +89,9 @@ def _bake_shape(tmp_path_factory, kind: str, **overrides):
         pos, faces = primitives.icosphere(3)
         pos = pos * (1 + 0.01 * np.sin(7 * pos[:, :1] + 3 * pos[:, 1:2]))  # break symmetry
     m = load_mesh_arrays(pos, faces, name=kind)
-    out = tmp_path_factory.mktemp(kind)
     s = BakeSettings(resolution=256, supersample=2, sim_triangles=6000, output_faces=None,
                      **overrides)
-    return bake(m, out, passes=MUD, settings=s, seed=3), s
+    return bake(m, passes=MUD, settings=s, seed=3), s
 
 
 @pytest.fixture(scope="module")
@@ -113,15 +117,32 @@ def sample(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return img[y, x]
 
 
-def test_bake_writes_every_map_with_data_colour_space(cube_bake):
+def test_bake_returns_every_map_in_memory(cube_bake):
     result, s = cube_bake
-    for key in ("crack_mask", "normal", "ao", "crack_age", "cell_id", "depth", "curl", "height"):
-        p = result.files[key]
-        assert Path(p).exists(), key
-        arr, _ = read_image(p)
-        assert arr.shape[:2] == (s.resolution, s.resolution)
-    mask, _ = read_image(result.files["crack_mask"])
-    assert mask.max() > 0.5, "the cube cracked but the mask is empty"
+    assert set(result.maps) == set(maps.MAPS)
+    for key, spec in maps.MAPS.items():
+        m = result.maps[key]
+        assert m.spec is spec and m.colorspace == "linear", key
+        assert m.texels.shape == (s.resolution, s.resolution, spec.channels), key
+        assert m.texels.dtype == np.float32 and np.isfinite(m.texels).all(), key
+        if m.encoding != "exr":
+            assert 0.0 <= m.texels.min() and m.texels.max() <= 1.0, key
+    assert result.maps["depth"].encoding == "png16" and result.maps["crack_mask"].encoding == "png8"
+    lo, hi = result.maps["depth"].range
+    np.testing.assert_allclose(result.maps["depth"].values().max(), hi, rtol=1e-6)
+    assert lo == 0.0 and hi > 0.0, "walls have depth"
+    np.testing.assert_allclose(result.maps["normal"].values()[..., 2].max(), 1.0, atol=1e-6)
+    assert texels(result, "crack_mask").max() > 0.5, "the cube cracked but the mask is empty"
+    assert {"load", "unwrap", "simulate", "rasterize", "pad", "maps"} <= set(result.timings)
+
+
+def test_bake_writes_nothing(tmp_path, monkeypatch):
+    egl_or_skip()
+    monkeypatch.chdir(tmp_path)
+    pos, faces = primitives.plane(6, jitter=0.0)
+    r = bake(load_mesh_arrays(pos, faces, name="p"), passes=MUD, seed=1,
+             settings=BakeSettings(resolution=32, sim_triangles=400, output_faces=None))
+    assert r.name == "p" and os.listdir(tmp_path) == []
 
 
 @pytest.mark.parametrize("shape, max_angle", [("cube", 25.0), ("sphere", 8.0)])
@@ -131,9 +152,9 @@ def test_seams_agree_on_both_sides(shape, max_angle, request):
     wider angle there)."""
     result, s = request.getfixturevalue(f"{shape}_bake")
     L = result.L
-    mask = read_image(result.files["crack_mask"])[0][..., 0]
-    depth = read_image(result.files["depth"])[0][..., 0]
-    nrm, _ = read_image(result.files["normal"])
+    mask = texels(result, "crack_mask")[..., 0]
+    depth = texels(result, "depth")[..., 0]
+    nrm = texels(result, "normal")
     edges = {}
     for f, tri in enumerate(L.faces.tolist()):
         for k in range(3):
@@ -178,7 +199,7 @@ def test_padding_leaves_no_background_near_islands(cube_bake):
 
     result, s = cube_bake
     pad = max(16 * s.resolution // 2048, 2)
-    nrm, _ = read_image(result.files["normal"])
+    nrm = texels(result, "normal")
     cov = result.coverage
     near = (cov <= 0) & (distance_transform_edt(cov <= 0) <= pad)
     # background would be the neutral (0.5, 0.5, 1) *and* exactly so; dilated texels copy
@@ -193,12 +214,12 @@ def test_parameterisation_samples_back_cell_values(cube_bake):
     """Sampling L's atlas at the UV of an S face centre gives that face's baked value."""
     result, s = cube_bake
     res, L = result.sim, result.L
-    cell, _ = read_image(result.files["cell_id"])
+    cell = texels(result, "cell_id")
     uv = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
     centre = uv.mean(axis=1)
     from sim import post
 
-    expected = maps.cell_values(post.cells(res))
+    expected = assembly.cell_values(post.cells(res))
     got = sample(cell[..., 0], centre)
     # faces away from cracks (a texel there may mix two cells)
     from scipy.spatial import cKDTree
@@ -211,17 +232,17 @@ def test_parameterisation_samples_back_cell_values(cube_bake):
     assert np.mean(np.abs(got[ok] - expected[ok]) < 2e-3) > 0.9
 
 
-def test_same_input_same_bytes(tmp_path):
+def test_same_input_same_maps():
     egl_or_skip()
     pos, faces = primitives.plane(6, jitter=0.0)
     m = load_mesh_arrays(pos, faces, name="p")
     s = BakeSettings(resolution=64, supersample=2, sim_triangles=1500, output_faces=None)
-    a = bake(m, tmp_path / "a", passes=MUD, settings=s, seed=5)
-    b = bake(m, tmp_path / "b", passes=MUD, settings=s, seed=5)
-    for key in a.files:
-        ha = hashlib.sha256(Path(a.files[key]).read_bytes()).hexdigest()
-        hb = hashlib.sha256(Path(b.files[key]).read_bytes()).hexdigest()
-        assert ha == hb, key
+    a = bake(m, passes=MUD, settings=s, seed=5)
+    b = bake(m, passes=MUD, settings=s, seed=5)
+    for key in a.maps:
+        np.testing.assert_array_equal(a.maps[key].texels, b.maps[key].texels, err_msg=key)
+        assert a.maps[key].range == b.maps[key].range, key
+    np.testing.assert_array_equal(a.sim.crack_roots, b.sim.crack_roots)
 
 
 def test_missing_egl_is_a_clear_error(monkeypatch, tmp_path):
@@ -234,7 +255,7 @@ def test_missing_egl_is_a_clear_error(monkeypatch, tmp_path):
     pos, faces = primitives.plane(4, jitter=0.0)
     m = load_mesh_arrays(pos, faces, name="p")
     with pytest.raises(raster.EGLUnavailable, match="libegl1"):
-        bake(m, tmp_path, passes=MUD,
+        bake(m, passes=MUD,
              settings=BakeSettings(resolution=32, sim_triangles=200, output_faces=None))
 
 
@@ -245,7 +266,7 @@ def test_crack_crossing_a_seam_continues_in_both_charts(cube_lines_bake):
     cracks born late open less than a texel, as in the paper's widening.)"""
     result, s = cube_lines_bake
     res, L = result.sim, result.L
-    mask = read_image(result.files["crack_mask"])[0][..., 0]
+    mask = texels(result, "crack_mask")[..., 0]
     uv = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
     # crack vertices the crack passes through (two or more crack edges: not a tip)
     degree = np.bincount(res.crack_roots.ravel(), minlength=len(res.positions))
@@ -277,12 +298,12 @@ def test_keep_uvs_bakes_into_the_inputs_own_atlas(tmp_path):
 
     mesh = load_mesh(fuze)
     s = BakeSettings(resolution=128, supersample=1, sim_triangles=4000, keep_uvs=True)
-    r = bake(mesh, tmp_path, passes=MUD, settings=s, seed=2)
+    r = bake(mesh, passes=MUD, settings=s, seed=2)
     np.testing.assert_array_equal(r.L.uv, mesh.uv)
     np.testing.assert_array_equal(r.L.atlas_faces, mesh.faces)
     cov_in = r.coverage > 0.5
     assert cov_in.mean() > 0.1
-    assert read_image(r.files["crack_mask"])[0][..., 0][cov_in].max() > 0.5
+    assert texels(r, "crack_mask")[..., 0][cov_in].max() > 0.5
 
 
 def test_overlapping_atlas_is_reported(monkeypatch, tmp_path):
@@ -290,13 +311,13 @@ def test_overlapping_atlas_is_reported(monkeypatch, tmp_path):
     egl_or_skip()
     import dataclasses
 
-    real = bake_mod.unwrap
+    real = output_mesh_mod.unwrap
 
     def overlapping(*a, **kw):
         return dataclasses.replace(real(*a, **kw), overlapping_faces=3)
 
-    monkeypatch.setattr(bake_mod, "unwrap", overlapping)
+    monkeypatch.setattr(output_mesh_mod, "unwrap", overlapping)
     pos, faces = primitives.icosphere(1)
     m = load_mesh_arrays(pos * (1 + 0.01 * pos[:, :1]), faces, name="ball")
-    r = bake(m, tmp_path, passes=MUD, settings=BakeSettings(resolution=32, sim_triangles=400))
+    r = bake(m, passes=MUD, settings=BakeSettings(resolution=32, sim_triangles=400))
     assert any("3 faces overlap" in w for w in r.warnings)

@@ -1,5 +1,5 @@
-"""``crackbake`` — the command line, a thin layer over :mod:`baker.bake`, :mod:`baker.export`
-and :mod:`baker.presets`.
+"""``crackbake`` — the command line, a thin layer over the Python API
+(:mod:`baker.app.api`), batches (:mod:`baker.app.batch`), the preview and the presets.
 
     crackbake bake [INPUT] --preset NAME --out DIR [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs]
@@ -7,7 +7,7 @@ and :mod:`baker.presets`.
     crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
     crackbake preview FILE [-o preview.png] [--size N] [--views N]
     crackbake presets [NAME]
-    crackbake validate FILE …
+    crackbake validate FILE … | --install
 
 Exit codes: 0 success, 1 an asset failed, 2 a usage or preset error.  Errors are one line
 (what, where, what was expected) unless ``--debug``.  Each asset is written into a
@@ -31,24 +31,32 @@ class UsageError(Exception):
     """A problem with the command line or a preset (exit code 2)."""
 
 
+class _Failed(Exception):
+    """The command failed on its input (exit code 1)."""
+
+
 def _log(args, msg: str) -> None:
     if not getattr(args, "quiet", False):
         print(msg, file=sys.stderr, flush=True)
 
 
-def _formats(text: str) -> list[str]:
-    from .export import FORMATS
+def _usage(fn, *a, what: str = ""):
+    """``fn(*a)``, a ValueError turned into a UsageError (prefixed with ``what``)."""
+    try:
+        return fn(*a)
+    except ValueError as e:
+        raise UsageError(f"{what}{e}") from e
 
-    out = [f.strip().lower() for f in text.split(",") if f.strip()]
-    bad = [f for f in out if f not in FORMATS]
-    if bad or not out:
-        raise UsageError(f"--format: expected a comma-separated list of {', '.join(FORMATS)}, "
-                         f"got {text!r}")
-    return out
+
+def _formats(text: str) -> list[str]:
+    from baker.formats.write import check_formats
+
+    names = [f.strip().lower() for f in text.split(",") if f.strip()]
+    return _usage(check_formats, names, what="--format: ")
 
 
 def _preset(args):
-    from . import presets
+    from .presets import apply_overrides
 
     overrides = list(args.set or [])
     if args.resolution is not None:
@@ -57,109 +65,54 @@ def _preset(args):
         overrides.append(f"bake.output_faces={args.faces}")
     if args.keep_uvs:
         overrides.append("bake.keep_uvs=true")
-    if args.profile is not None:
-        overrides.append(f"bake.normal_convention=\"{_profile_convention(args.profile)}\"")
-    try:
-        return presets.apply_overrides(args.preset, overrides)
-    except presets.PresetError as e:
-        raise UsageError(str(e)) from e
-
-
-def _profile_convention(name: str) -> str:
-    from .profiles import get_profile
-
-    try:
-        return get_profile(name).normal_convention
-    except ValueError as e:
-        raise UsageError(f"--profile: {e}") from e
-
-
-class Progress:
-    """Progress for one bake: a tqdm bar on a terminal (stage, crack events and the
-    largest separation value v⁺ of the last event — the stress still to relieve), plain
-    log lines otherwise, nothing with ``--quiet``."""
-
-    LOG_EVERY = 500  #: events between plain log lines
-
-    def __init__(self, name: str, quiet: bool):
-        self.quiet = quiet
-        self.tty = sys.stderr.isatty()
-        self.name = name
-        self.bar = None
-        self.events = 0
-
-    def __call__(self, stage: str, info: dict) -> None:
-        if self.quiet:
-            return
-        if stage == "event":
-            ev = info["event"]
-            self.events += 1
-            if self.bar is not None:
-                self.bar.update(1)
-                if self.events % 20 == 0:
-                    self.bar.set_postfix_str(f"v+ {ev.value:.3f}")
-            elif self.events % self.LOG_EVERY == 0:
-                print(f"crackbake: {self.name}: {self.events} crack events "
-                      f"(v+ {ev.value:.3f})", file=sys.stderr, flush=True)
-            return
-        if self.tty:
-            if stage == "simulate":
-                from tqdm import tqdm
-
-                self.bar = tqdm(desc=f"{self.name}: simulate", unit=" events", file=sys.stderr,
-                                leave=False)
-            else:
-                self.close()
-                print(f"crackbake: {self.name}: {stage}", file=sys.stderr, flush=True)
-        else:
-            print(f"crackbake: {self.name}: {stage}", file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
+    return _usage(apply_overrides, args.preset, overrides)
 
 
 def cmd_bake(args) -> int:
-    from .batch import bake_to_dest
-    from .pipeline.load import load_mesh
+    from baker.package.profiles import get_profile
+    from baker.pipeline.load import load_mesh
+
+    from .api import bake_asset, write_asset
+    from .builtin_assets import build_asset
+    from .progress import Progress
 
     formats = _formats(args.format)
+    profile = _usage(get_profile, args.profile or "khronos", what="--profile: ").name
     preset = _preset(args)
     t0 = time.perf_counter()
-    mesh = load_mesh(args.input) if args.input else None  # InputError: the asset failed
-    name = mesh.name if mesh is not None else None
-    from .presets import build_asset
-
-    mesh = mesh if mesh is not None else build_asset(preset)
+    mesh = load_mesh(args.input) if args.input else build_asset(preset.asset, preset.asset_name)
     dest = Path(args.out) / mesh.name
     _log(args, f"crackbake: baking {mesh.name} with preset {preset.name} (seed {args.seed})")
     prog = Progress(mesh.name, args.quiet)
     try:
-        done = bake_to_dest(mesh, preset, formats, args.profile or "khronos", args.seed, dest,
-                            name=name, frames=args.frames, progress=prog)
+        baked = bake_asset(mesh, preset, seed=args.seed, progress=prog)
+        prog("write", {})
+        written = write_asset(baked, dest, formats=formats, profile=profile, frames=args.frames)
     finally:
         prog.close()
-    summary = {"asset": done["name"], "preset": preset.name, "seed": args.seed,
-               "out": str(dest), "assets": {k: str(dest / v) for k, v in done["assets"].items()},
-               "manifest": str(dest / done["manifest"]),
-               "cracks": str(dest / f"{done['name']}_cracks.json"),
-               "frames": [str(dest / f) for f in done["frames"]],
-               "crack_events": done["crack_events"], "crack_edges": done["crack_edges"],
-               "warnings": done["warnings"], "seconds": round(time.perf_counter() - t0, 3),
-               "timings": done["timings"]}
+    res = baked.result
+    summary = {"asset": baked.name, "preset": preset.name, "seed": args.seed,
+               "out": str(written.folder),
+               "assets": {k: str(v) for k, v in written.assets.items()},
+               "manifest": str(written.manifest), "cracks": str(written.files.cracks),
+               "frames": [str(written.folder / t.file) for t in written.package.frames],
+               "crack_events": int(res.sim.n_events),
+               "crack_edges": int(res.sim.crack_roots.shape[0]),
+               "warnings": list(res.warnings), "seconds": round(time.perf_counter() - t0, 3),
+               "timings": {k: round(v, 4) for k, v in res.timings.items()}}
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        _log(args, f"crackbake: {done['crack_events']} crack events, {done['crack_edges']} "
-                   f"crack edges; wrote {dest} in {summary['seconds']:.1f} s")
-    for w in done["warnings"]:
+        _log(args, f"crackbake: {summary['crack_events']} crack events, "
+                   f"{summary['crack_edges']} crack edges; wrote {dest} in "
+                   f"{summary['seconds']:.1f} s")
+    for w in res.warnings:
         _log(args, f"crackbake: warning: {w}")
     return EXIT_OK
 
 
 def cmd_preview(args) -> int:
-    from .app.preview import PreviewError, render_preview
+    from .preview import PreviewError, render_preview
 
     try:
         out = render_preview(args.file, args.output, size=args.size, views=args.views)
@@ -167,10 +120,6 @@ def cmd_preview(args) -> int:
         raise _Failed(str(e)) from e
     _log(args, f"crackbake: wrote {out}")
     return EXIT_OK
-
-
-class _Failed(Exception):
-    """The command failed on its input (exit code 1)."""
 
 
 def cmd_batch(args) -> int:
@@ -182,13 +131,9 @@ def cmd_batch(args) -> int:
         rep = run_batch(args.manifest, jobs=args.jobs, quiet=args.quiet, out=args.out)
     except ManifestError as e:
         raise UsageError(str(e)) from e
-    line = (f"crackbake: batch: {rep.baked} baked, {rep.skipped} skipped, {rep.failed} failed; "
-            f"report {rep.report_path}")
-    if args.json:
+    if args.json:   # run_batch itself logs the summary line (unless quiet)
         print(json.dumps({"baked": rep.baked, "skipped": rep.skipped, "failed": rep.failed,
                           "report": str(rep.report_path)}, sort_keys=True))
-    else:
-        _log(args, line)
     return EXIT_FAILED if rep.failed else EXIT_OK
 
 
@@ -196,10 +141,7 @@ def cmd_presets(args) -> int:
     from . import presets
 
     if args.name:
-        try:
-            print(presets.to_toml(presets.load_preset(args.name)), end="")
-        except presets.PresetError as e:
-            raise UsageError(str(e)) from e
+        print(presets.to_toml(_usage(presets.load_preset, args.name)), end="")
         return EXIT_OK
     for name, desc in presets.list_presets():
         print(f"{name:20s} {desc}")
@@ -208,7 +150,7 @@ def cmd_presets(args) -> int:
 
 def cmd_validate(args) -> int:
     if args.install:
-        from .formats.gltf_validate import install_validator
+        from baker.formats.gltf_validate import install_validator
 
         print(f"crackbake: glTF validator installed in {install_validator()}")
     elif not args.files:
@@ -222,13 +164,13 @@ def cmd_validate(args) -> int:
             failed += 1
             continue
         if suffix in (".glb", ".gltf"):
-            from .formats.gltf_validate import validate_gltf
+            from baker.formats.gltf_validate import validate_gltf
 
             rep = validate_gltf(p)
             ok = rep.errors == 0
             line = f"{p}: glTF {rep.errors} errors, {rep.warnings} warnings"
         elif suffix in (".usda", ".usdc", ".usd", ".usdz"):
-            from .formats.usd_validate import validate_usd
+            from baker.formats.usd_validate import validate_usd
 
             rep = validate_usd(p)
             ok = not rep.errors

@@ -1,0 +1,208 @@
+"""Assembling what is drawn into L's atlas from the cracked simulation mesh S.
+
+Every S face lies inside one L face (``face_param``) and each S corner has barycentric
+coordinates there (``corner_bary``), so its UV in L's atlas is exact:
+``uv = Σ_j b_j · uv_L[j]``, and each S face is drawn inside the chart of its L face —
+seams included, no search (the shared parameterisation, docs/baker.md).
+
+What is drawn, in L's UV space:
+
+* the surface of S after gap widening and curling.  Widening moves vertices along the
+  surface; the UV of a moved vertex moves with it through its L face's Jacobian
+  ``∂uv/∂p``, so the widened surface leaves *gaps* in UV space exactly where the cracks
+  opened;
+* the side walls (sim.post.side_walls) fill those gaps: rims at the displaced UVs of the
+  crack sides, bottoms at the UVs of the original crack line.
+
+Per-corner attributes: crack mask (0 surface, 1 wall), depth (0 … wall depth), the
+tangent-space normal (the world normal of the cracked geometry expressed in L's tangent
+frame, renormalised per texel after interpolation), curl height, the detail height of S
+over L (non-zero when S was lifted onto the input surface), crack age (normalised birth
+time of the crack edge for walls, of the nearest crack for the surface) and a per-cell
+value in [0, 1); the channels are :data:`baker.pipeline.maps.CHANNELS`.  Thin-line cracks
+(glaze) are drawn as lines of a texel width instead (:func:`line_mask`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from sim import SimResult, post
+from sim.post import vertex_normals
+from sim.post.walls import Walls
+
+from . import raster
+from .maps import CH_AGE, CH_CELL, CH_CURL, CH_DEPTH, CH_DETAIL, CH_MASK, CH_NX, CH_NZ, N_CHANNELS
+from .output_mesh import OutputMesh
+from .settings import BakeSettings
+
+
+@dataclass(frozen=True)
+class Drawable:
+    """Unshared triangles to rasterise: ``uv`` (3T, 2), ``attributes`` (3T, C) float32."""
+
+    uv: np.ndarray
+    attributes: np.ndarray
+
+    @property
+    def faces(self) -> np.ndarray:
+        return np.arange(self.uv.shape[0], dtype=np.int64).reshape(-1, 3)
+
+
+def cell_values(cell_ids: np.ndarray) -> np.ndarray:
+    """A deterministic pseudo-random value in [0, 1) per cell id (golden-ratio hashing)."""
+    return np.mod(cell_ids.astype(np.float64) * 0.6180339887498949 + 0.1234, 1.0)
+
+
+def _uv_jacobians(L: OutputMesh) -> np.ndarray:
+    """(m, 2, 3) ∂uv/∂p of each L face (maps in-plane 3-D offsets to UV offsets)."""
+    p = L.positions[L.faces]
+    t = L.uv[L.atlas_faces]
+    e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=1)  # (m, 2, 3)
+    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)  # (m, 2(uv), 2(edges))
+    gram = np.einsum("mik,mjk->mij", e, e)
+    ginv = np.linalg.inv(gram)
+    return np.einsum("mue,mef,mfk->muk", d, ginv, e)
+
+
+def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarray,
+                      curl_height: np.ndarray, walls: Walls | None,
+                      normal_sign: float = 1.0) -> Drawable:
+    """Per-corner UVs and attributes of the cracked surface and its walls.
+
+    Parameters
+    ----------
+    L : the output mesh with its atlas and tangent frames.
+    res : the simulation result on S (original positions, crack record, parameterisation).
+    surface_positions : (N, 3) S vertex positions after widening and curling.
+    curl_height : (N,) curl lift per S vertex (0 without curling).
+    walls : side walls, or None (thin-line cracks: nothing is widened).
+    normal_sign : +1 for OpenGL (+Y) normal maps, −1 for DirectX (−Y).
+    """
+    faces = res.faces
+    M = faces.shape[0]
+    lf = res.face_param
+    bary = res.corner_bary  # (M, 3, 3)
+    uv0 = np.einsum("mkj,mjd->mkd", bary, L.uv[L.atlas_faces[lf]])  # (M, 3, 2)
+    J = _uv_jacobians(L)[lf]  # (M, 2, 3)
+    P0 = res.positions
+    disp = surface_positions - P0
+    uv = uv0 + np.einsum("mud,mkd->mku", J, disp[faces])
+    # L's frame and surface point at each S corner
+    fr = L.frames
+    corner_atlas = L.atlas_faces[lf]  # (M, 3)
+
+    def interp(a):  # (k, 3) per atlas vertex → (M, 3, 3) per S corner
+        return np.einsum("mkj,mjd->mkd", bary, a[corner_atlas])
+
+    Tn, Bn, Nn = interp(fr.tangents[:, :3]), interp(fr.bitangents), interp(fr.normals)
+    pL = np.einsum("mkj,mjd->mkd", bary, L.positions[L.faces[lf]])
+    detail = np.einsum("mkd,mkd->mk", P0[faces] - pL, Nn)
+    n_world = vertex_normals(surface_positions, faces)[faces]  # (M, 3, 3); cracks stay sharp
+
+    # crack age: nearest crack edge's birth (walls: their own edge's)
+    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
+    age_norm = (res.crack_time / t_max) if t_max > 0 else np.zeros_like(res.crack_time)
+    if res.crack_roots.shape[0]:
+        mids = P0[res.crack_roots].mean(axis=1)
+        _, near = cKDTree(mids).query(P0)
+        v_age = age_norm[near]
+    else:
+        v_age = np.ones(P0.shape[0])
+    cells = cell_values(post.cells(res))
+
+    attr = np.zeros((M, 3, N_CHANNELS), np.float32)
+    attr[:, :, CH_NX:CH_NZ + 1] = _tangent_space(n_world, Tn, Bn, Nn, normal_sign)
+    attr[:, :, CH_CURL] = curl_height[faces]
+    attr[:, :, CH_DETAIL] = detail
+    attr[:, :, CH_AGE] = v_age[faces]
+    attr[:, :, CH_CELL] = cells[:, None]
+    uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
+    if walls is not None and walls.faces.shape[0]:
+        wuv, wat = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells,
+                          normal_sign)
+        uvs.append(wuv)
+        attrs.append(wat)
+    return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32))
+
+
+def _tangent_space(n, T, B, N, sign):
+    ts = np.stack([np.einsum("...d,...d->...", n, T), sign * np.einsum("...d,...d->...", n, B),
+                   np.einsum("...d,...d->...", n, N)], axis=-1)
+    return ts / np.maximum(np.linalg.norm(ts, axis=-1, keepdims=True), 1e-12)
+
+
+def side_faces(res: SimResult) -> np.ndarray:
+    """(E, 2) the surface face holding each crack edge's side a / side b (−1 if none)."""
+    faces = res.faces
+    n = np.int64(res.positions.shape[0])
+    he = (faces.astype(np.int64) * n + np.roll(faces, -1, axis=1)).ravel()  # a→b keys
+    order = np.argsort(he, kind="stable")
+    keys = he[order]
+    out = -np.ones((res.crack_roots.shape[0], 2), np.int64)
+    for s, side in enumerate((res.crack_side_a, res.crack_side_b)):
+        a, b = side[:, 0].astype(np.int64), side[:, 1].astype(np.int64)
+        for q in (a * n + b, b * n + a):
+            i = np.clip(np.searchsorted(keys, q), 0, keys.size - 1)
+            hit = (keys[i] == q) & (a >= 0) & (out[:, s] < 0)
+            out[hit, s] = order[i[hit]] // 3
+    return out
+
+
+def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign):
+    """UVs and attributes of wall triangles, each mapped through the surface face on its
+    side of the crack: rims at that face's displaced corner UVs, bottoms at its original
+    (crack-line) UVs."""
+    sf = side_faces(res)
+    f = sf[walls.face_edge, walls.face_side]  # (W,)
+    keep = f >= 0
+    wf, f = walls.faces[keep], f[keep]
+    edge = walls.face_edge[keep]
+    fv = res.faces[f]  # (W, 3) the surface face's vertices
+    src = walls.source_vertex[wf]  # (W, 3) rim: surface vertex, bottom: −1
+    rim = src >= 0
+    root_f = res.vertex_root[fv]
+    corner = np.where(rim, np.argmax(fv[:, None, :] == src[:, :, None], axis=2),
+                      np.argmax(root_f[:, None, :] == walls.vertex_root[wf][:, :, None], axis=2))
+    rows = np.repeat(f[:, None], 3, axis=1)
+    wuv = np.where(rim[..., None], uv[rows, corner], uv0[rows, corner])
+    wp = walls.positions[wf]
+    fn = np.cross(wp[:, 1] - wp[:, 0], wp[:, 2] - wp[:, 0])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    W = wf.shape[0]
+    wat = np.zeros((W, 3, N_CHANNELS), np.float32)
+    wat[..., CH_MASK] = 1.0
+    wat[..., CH_DEPTH] = walls.depth[wf]
+    wat[..., CH_NX:CH_NZ + 1] = _tangent_space(np.repeat(fn[:, None], 3, axis=1),
+                                               Tn[rows, corner], Bn[rows, corner],
+                                               Nn[rows, corner], sign)
+    wat[..., CH_CURL] = np.where(rim, curl_height[np.maximum(src, 0)], 0.0)
+    wat[..., CH_AGE] = age_norm[edge][:, None]
+    wat[..., CH_CELL] = cells[f][:, None]
+    return wuv.reshape(-1, 2), wat.reshape(-1, N_CHANNELS)
+
+
+def line_mask(L: OutputMesh, res: SimResult, settings: BakeSettings) -> np.ndarray:
+    """(R, R) float32 coverage of thin anti-aliased crack lines (§5, glaze) drawn in UV
+    space, ``line_width_px`` texels wide."""
+    faces = res.faces
+    uv0 = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
+    seg_uv = []
+    lookup: dict[tuple[int, int], tuple[int, int, int]] = {}
+    for f, tri in enumerate(faces.tolist()):
+        for k in range(3):
+            a, b = tri[k], tri[(k + 1) % 3]
+            lookup.setdefault((a, b), (f, k, (k + 1) % 3))
+    for a, b in res.crack_side_a.tolist():
+        hit = lookup.get((a, b)) or lookup.get((b, a))
+        if hit is None:
+            continue
+        f, i, j = hit
+        seg_uv.append((uv0[f, i], uv0[f, j]) if (a, b) in lookup else (uv0[f, j], uv0[f, i]))
+    pts = np.asarray(seg_uv, np.float64).reshape(-1, 2)
+    idx = np.arange(pts.shape[0], dtype=np.int64).reshape(-1, 2)
+    return raster.rasterize_lines(pts, idx, settings.resolution, settings.line_width_px,
+                                  supersample=settings.supersample)

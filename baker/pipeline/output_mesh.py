@@ -1,0 +1,71 @@
+"""The output mesh L and its atlas: simplify (or keep the input) → unwrap (or keep its
+UVs) → tangent frames.
+
+Simplification comes before the unwrap because fast-simplification knows only points and
+triangles and would break UV seams (docs/conventions.md, "pipeline order").
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .load import LoadedMesh
+from .settings import BakeSettings
+from .simplify import simplify
+from .tangents import TangentFrames, tangent_frames
+from .unwrap import unwrap
+
+
+@dataclass(frozen=True)
+class OutputMesh:
+    """L with its atlas: ``positions`` (n, 3) and ``faces`` (m, 3) of the welded mesh the
+    simulation mesh refines; ``atlas_faces`` (m, 3) into atlas vertices with ``uv`` (k, 2)
+    (glTF convention) and ``vmapping`` (k,) atlas vertex → L vertex; ``frames`` per atlas
+    vertex."""
+
+    positions: np.ndarray
+    faces: np.ndarray
+    atlas_faces: np.ndarray
+    uv: np.ndarray
+    vmapping: np.ndarray
+    frames: TangentFrames
+
+
+def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, float],
+                warnings: list[str]) -> tuple[OutputMesh, bool]:
+    """L (simplified or kept) with its atlas; returns (L, simplified?).  Adds ``simplify``
+    and ``unwrap`` seconds to ``timings``; problems that do not stop the bake are appended
+    to ``warnings``."""
+    t = time.perf_counter()
+    if settings.keep_uvs:
+        if mesh.uv is None:
+            raise ValueError(f"{mesh.source}: keep_uvs needs a mesh with UVs; this one has none")
+        pos, fcs, uv = mesh.positions, mesh.faces, mesh.uv
+        # the simulation needs the welded surface: weld UV-split vertices by position
+        _, weld = np.unique(np.round(pos, 12), axis=0, return_inverse=True)
+        weld = weld.ravel()
+        wpos = np.zeros((weld.max() + 1, 3))
+        wpos[weld] = pos
+        timings["unwrap"] = 0.0
+        frames = tangent_frames(pos, fcs, uv, group=weld)
+        return OutputMesh(wpos, weld[fcs], fcs, uv, weld, frames), False
+    pos, fcs = mesh.positions, mesh.faces
+    simplified = False
+    if settings.output_faces is not None and fcs.shape[0] > settings.output_faces:
+        pos, fcs = simplify(pos, fcs, target_faces=settings.output_faces)
+        simplified = True
+    timings["simplify"] = time.perf_counter() - t
+    t = time.perf_counter()
+    atlas = unwrap(pos, fcs, resolution=settings.resolution,
+                   padding_px=max(2, settings.padding // 2), timeout_s=settings.unwrap_timeout_s)
+    timings["unwrap"] = time.perf_counter() - t
+    if atlas.overlapping_faces:
+        # xatlas could not separate every chart: those faces share texels in every map
+        warnings.append(f"{mesh.source or mesh.name}: {atlas.overlapping_faces} faces overlap "
+                        f"in the UV atlas; their maps are shared")
+    apos = pos[atlas.vmapping]
+    frames = tangent_frames(apos, atlas.faces, atlas.uv, group=atlas.vmapping)
+    return OutputMesh(pos, fcs, atlas.faces, atlas.uv, atlas.vmapping, frames), simplified

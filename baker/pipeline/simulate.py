@@ -1,0 +1,102 @@
+"""The cracking stages of a bake: refine L into the simulation mesh S, lift S onto the
+input, run the passes and finish the cracks (Iben & O'Brien 2009, §3–§5), then open the
+gaps, build the side walls and curl the rims (§5, Eq. 15, Fig. 13).
+
+Every S face lies in one L face (``face_param``) with exact barycentric corners
+(``corner_bary``), so everything the simulation produces maps into L's atlas without a
+search (docs/baker.md, "one shared parameterisation").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import CrackMesh, SimResult, Simulation, finish_cracks, post
+from sim.post.walls import Walls
+
+from .fields import AtlasBoundField
+from .load import LoadedMesh
+from .output_mesh import OutputMesh
+from .refine import lift, refine
+from .settings import BakeSettings, Pass
+
+#: Refinement overshoot: longest-edge bisection until every edge ≤ the target leaves edges
+#: of 0.5–1 × the target, so the first target is this much above the equilateral edge.
+REFINE_OVERSHOOT = 1.4
+
+
+@dataclass(frozen=True)
+class CrackedSurface:
+    """What is drawn: ``positions`` (N, 3) of S after widening and curling, the curl
+    lift ``curl_height`` (N,) (zeros without curling), the side ``walls`` (None for
+    thin-line cracks or no crack), and ``openings`` (E,) the widest-gap opening of each
+    crack edge (mesh units; zeros without widening)."""
+
+    positions: np.ndarray
+    curl_height: np.ndarray
+    walls: Walls | None
+    openings: np.ndarray
+
+
+def _edge_for(positions: np.ndarray, faces: np.ndarray, n_triangles: int) -> float:
+    """Edge length of equilateral triangles tiling the surface in ``n_triangles``."""
+    p = positions[faces]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    return math.sqrt(4.0 * area / (math.sqrt(3.0) * n_triangles))
+
+
+def simulate_on(L: OutputMesh, mesh: LoadedMesh, simplified: bool, settings: BakeSettings,
+                passes: Sequence[Pass], seed: int, timings: dict[str, float],
+                fixed_selector: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                on_event=None) -> tuple[SimResult, float]:
+    """Refine L into S, lift it onto the input when simplified, run the passes and
+    finish.  Returns the crack record and S's mean edge length h (mesh units); adds
+    ``refine`` and ``simulate`` seconds to ``timings``."""
+    t = time.perf_counter()
+    # Bisection until every edge ≤ the target leaves edges of 0.5–1 × the target: correct
+    # the target once or twice so S lands near the requested triangle count.
+    edge = REFINE_OVERSHOOT * _edge_for(L.positions, L.faces, settings.sim_triangles)
+    S = refine(L.positions, L.faces, edge)
+    for _ in range(2):
+        ratio = S.faces.shape[0] / settings.sim_triangles
+        if 0.77 < ratio < 1.3 or (ratio <= 0.77 and S.faces.shape[0] <= L.faces.shape[0]):
+            break
+        edge *= math.sqrt(ratio)
+        S = refine(L.positions, L.faces, edge)
+    spos = lift(S, mesh.positions, mesh.faces) if simplified else S.positions
+    timings["refine"] = time.perf_counter() - t
+    t = time.perf_counter()
+    fixed = None if fixed_selector is None else fixed_selector(spos, S.faces)
+    cm = CrackMesh(spos, S.faces, face_param=S.face_param, corner_bary=S.corner_bary,
+                   fixed=fixed, condition_input=True)  # simplification leaves slivers
+    sim = Simulation(cm, seed)
+    param_uv = L.uv[L.atlas_faces]  # fields that need the output atlas bind to it here
+    for p in passes:
+        fields = [f.bind_atlas(param_uv) if isinstance(f, AtlasBoundField) else f
+                  for f in p.fields]
+        sim.run(p.params, fields, on_event, reset_stress=p.reset_stress)
+    if settings.finish and passes:
+        finish_cracks(sim, passes[-1].params)
+    timings["simulate"] = time.perf_counter() - t
+    return sim.result(), cm.mean_edge_length
+
+
+def post_process(res: SimResult, settings: BakeSettings, h: float) -> CrackedSurface:
+    """Gap widening to ``max_gap · h`` (Eq. 15), walls ``wall_depth · h`` deep and curling
+    (Fig. 13) for ``mask_mode="gaps"``; nothing moves for thin-line cracks."""
+    n_edges = res.crack_roots.shape[0]
+    if settings.mask_mode != "gaps" or n_edges == 0:
+        return CrackedSurface(res.positions, np.zeros(res.positions.shape[0]), None,
+                              np.zeros(n_edges))
+    wid = post.widen_to(res, settings.max_gap * h)
+    walls = post.side_walls(res, wid, settings.wall_depth * h)
+    surface, curl_h = wid.positions, np.zeros(res.positions.shape[0])
+    if settings.curl_lift > 0:
+        c = post.curl(res, wid, settings.curl_lift, settings.curl_falloff, settings.curl_rings)
+        surface, curl_h = c.positions, c.height
+    return CrackedSurface(surface, curl_h, walls, post.crack_openings(res, wid.positions))
