@@ -1,6 +1,6 @@
 """Regenerate the images that ship with presets (developer script).
 
-    python tools/make_preset_images.py
+    python tools/make_preset_images.py [--out DIR]     # default: the presets/ folder
 
 ``presets/image-stress.png``: the word CRACK in black on white (Fig. 9), drawn from a 5×7
 bitmap font so that no font file is needed.  Black = full stress (§4.2.4).
@@ -8,6 +8,7 @@ bitmap font so that no font file is needed.  Black = full stress (§4.2.4).
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -41,8 +42,11 @@ def word_image(word: str = "CRACK", cell: int = 10, margin: int = 2) -> np.ndarr
     return out
 
 
-def main() -> int:
-    path = Path(__file__).resolve().parents[1] / "presets" / "image-stress.png"
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "presets"),
+                    help="folder to write the images into")
+    path = Path(ap.parse_args(argv).out) / "image-stress.png"
     img = word_image()
     write_png8(path, np.repeat(img[..., None], 3, axis=2), "sRGB")
     print(f"{path}: {img.shape[1]}x{img.shape[0]}")

@@ -4,12 +4,12 @@ Sizes are in mesh units (the paper's figures use unit sizes)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from baker.pipeline.load import LoadedMesh, load_mesh_arrays
+from baker.pipeline.params import check_params, param
 from sim import primitives
 
 ASSET_KINDS = ("plane", "cylinder", "cup", "sphere", "bump", "log")
@@ -29,32 +29,20 @@ class AssetSpec:
     jitter : vertex jitter of plane and cylinder grids (× cell size).
     """
 
-    kind: str = "plane"
-    size: float = 1.0
-    cells: int = 40
-    radius: float = 0.5
-    height: float = 1.0
-    around: int = 48
-    up: int = 32
-    subdivisions: int = 4
-    bump_height: float = 0.25
-    bump_width: float = 0.15
-    jitter: float = 0.25
+    kind: str = param("plane", choices=ASSET_KINDS)
+    size: float = param(1.0, gt=0)
+    cells: int = param(40, ge=1, le=1000)
+    radius: float = param(0.5, gt=0)
+    height: float = param(1.0, gt=0)
+    around: int = param(48, ge=3, le=2000)
+    up: int = param(32, ge=1, le=2000)
+    subdivisions: int = param(4, ge=0, le=7)
+    bump_height: float = param(0.25, finite=True)
+    bump_width: float = param(0.15, gt=0)
+    jitter: float = param(0.25, ge=0, lt=0.5)
 
     def __post_init__(self):
-        def need(ok, name, what):
-            if not ok:
-                raise ValueError(f"AssetSpec.{name}: expected {what}, got {getattr(self, name)!r}")
-
-        need(self.kind in ASSET_KINDS, "kind", f"one of {list(ASSET_KINDS)}")
-        for k in ("size", "radius", "height", "bump_width"):
-            need(math.isfinite(getattr(self, k)) and getattr(self, k) > 0, k, "a finite value > 0")
-        need(math.isfinite(self.bump_height), "bump_height", "a finite value")
-        need(1 <= self.cells <= 1000, "cells", "an integer in [1, 1000]")
-        need(3 <= self.around <= 2000, "around", "an integer in [3, 2000]")
-        need(1 <= self.up <= 2000, "up", "an integer in [1, 2000]")
-        need(0 <= self.subdivisions <= 7, "subdivisions", "an integer in [0, 7]")
-        need(0 <= self.jitter < 0.5, "jitter", "a value in [0, 0.5)")
+        check_params(self)
 
 
 def build_asset(spec: AssetSpec, name: str) -> LoadedMesh:

@@ -329,7 +329,8 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
     for i, p in enumerate(_table_array(file, "passes", d.get("passes", []))):
         for k in p:
             if k not in ("sim", "reset_stress"):
-                raise PresetError(file, f"passes[{i}].{k}", "unknown key; allowed: sim, reset_stress")
+                raise PresetError(file, f"passes[{i}].{k}",
+                                  "unknown key; allowed: sim, reset_stress")
         reset = coerce(file, f"passes[{i}].reset_stress", p.get("reset_stress", False), bool)
         # the overrides are checked on top of [sim]
         _, vals = construct(file, f"passes[{i}].sim", lambda **kw: dataclasses.replace(sim, **kw),

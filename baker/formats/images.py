@@ -169,37 +169,18 @@ def write_png8(path, array, colorspace: str) -> None:
 
 
 def write_png16(path, array, colorspace: str) -> None:
-    """Write a 16-bit PNG (height/depth masters).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination; its folder must exist.
-    array : array_like
-        (H, W) or (H, W, C), C in 1..4: floats in [0, 1], rounded to the nearest of
-        0..65535 (values within ``RANGE_TOLERANCE`` outside are clipped), or uint16.
-    colorspace : {"sRGB", "linear", "raw"}
-        As for :func:`write_png8`.
-    """
+    """Write a 16-bit PNG (height/depth masters): as :func:`write_png8`, with floats in
+    [0, 1] rounded to the nearest of 0..65535, or uint16 written as is."""
     cs = _check_colorspace(colorspace)
     _write(path, _integer_pixels(array, 65535, np.uint16), "png", "UINT16",
            _OIIO_COLORSPACE[cs][0])
 
 
 def write_exr(path, array, colorspace: str) -> None:
-    """Write a 32-bit float OpenEXR (ZIP-compressed, lossless).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination; its folder must exist.
-    array : array_like
-        (H, W) or (H, W, C), C in 1..4, cast to float32 and stored exactly (channels
-        Y / Y,A / R,G,B / R,G,B,A, OpenImageIO's defaults).  NaN and inf are refused.
-    colorspace : {"sRGB", "linear", "raw"}
-        "linear" tags ``lin_rec709_scene``, "raw" tags ``data`` (non-colour), "sRGB" leaves
-        the EXR untagged (see the module notes).
-    """
+    """Write a 32-bit float OpenEXR (ZIP-compressed, lossless): as :func:`write_png8`, with
+    the values cast to float32 and stored exactly (channels Y / Y,A / R,G,B / R,G,B,A,
+    OpenImageIO's defaults; NaN and inf refused); ``colorspace`` "linear" tags
+    ``lin_rec709_scene``, "raw" tags ``data`` (non-colour), "sRGB" leaves it untagged."""
     cs = _check_colorspace(colorspace)
     a = _as_hwc(array)
     if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):

@@ -123,7 +123,8 @@ def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float) -> dict[str,
     dmax = max(settings.wall_depth * h, 1e-12)
     occ = mask * (0.5 + 0.5 * np.clip(depth / dmax, 0, 1))
     if settings.ao_radius_px > 0:
-        occ = np.maximum(occ, gaussian_filter(occ, settings.ao_radius_px * settings.resolution / 2048))
+        sigma = settings.ao_radius_px * settings.resolution / 2048
+        occ = np.maximum(occ, gaussian_filter(occ, sigma))
     ao = 1.0 - settings.ao_strength * np.clip(occ, 0.0, 1.0)
 
     texels = {"crack_mask": mask[..., None], "normal": np.clip(0.5 * n + 0.5, 0, 1),

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from sim import SimParams, StressField
 
 from .pad import padding_for
+from .params import check_params, param
 
 
 @dataclass(frozen=True)
@@ -37,47 +38,28 @@ class BakeSettings:
     unwrap_timeout_s : time limit of the xatlas subprocess.
     """
 
-    resolution: int = 2048
-    supersample: int = 2
-    output_faces: int | None = 2000
+    resolution: int = param(2048, ge=16, le=16384)
+    supersample: int = param(2, choices=(1, 2, 4))
+    output_faces: int | None = param(2000, ge=4, optional=True)
     keep_uvs: bool = False
-    sim_triangles: int = 20000
-    normal_convention: str = "opengl"
-    data_format: str = "png16"
-    mask_mode: str = "gaps"
-    line_width_px: float = 2.0
-    max_gap: float = 0.6
-    wall_depth: float = 1.5
-    curl_lift: float = 0.0
-    curl_falloff: float = 0.5
-    curl_rings: int = 3
+    sim_triangles: int = param(20000, ge=8)
+    normal_convention: str = param("opengl", choices=("opengl", "directx"))
+    data_format: str = param("png16", choices=("png16", "exr"))
+    mask_mode: str = param("gaps", choices=("gaps", "lines"))
+    line_width_px: float = param(2.0, gt=0)
+    max_gap: float = param(0.6, gt=0)
+    wall_depth: float = param(1.5, ge=0)
+    curl_lift: float = param(0.0, ge=0)
+    curl_falloff: float = param(0.5, ge=0, le=1)
+    curl_rings: int = param(3, ge=0)
     finish: bool = True
-    ao_strength: float = 0.6
-    ao_radius_px: float = 3.0
-    padding_px: int | None = None
-    unwrap_timeout_s: float = 120.0
+    ao_strength: float = param(0.6, ge=0, le=1)
+    ao_radius_px: float = param(3.0, ge=0)
+    padding_px: int | None = param(None, ge=0, optional=True)
+    unwrap_timeout_s: float = param(120.0, gt=0)
 
     def __post_init__(self):
-        def need(ok, name, what):
-            if not ok:
-                raise ValueError(f"BakeSettings.{name}: expected {what}, got {getattr(self, name)!r}")
-
-        need(16 <= self.resolution <= 16384, "resolution", "a texture size in [16, 16384]")
-        need(self.supersample in (1, 2, 4), "supersample", "1, 2 or 4")
-        need(self.output_faces is None or self.output_faces >= 4, "output_faces", "None or ≥ 4")
-        need(self.sim_triangles >= 8, "sim_triangles", "≥ 8")
-        need(self.normal_convention in ("opengl", "directx"), "normal_convention",
-             "'opengl' or 'directx'")
-        need(self.data_format in ("png16", "exr"), "data_format", "'png16' or 'exr'")
-        need(self.mask_mode in ("gaps", "lines"), "mask_mode", "'gaps' or 'lines'")
-        need(self.line_width_px > 0, "line_width_px", "> 0")
-        need(self.max_gap > 0 and self.wall_depth >= 0, "max_gap", "max_gap > 0, wall_depth ≥ 0")
-        need(self.curl_lift >= 0 and 0 <= self.curl_falloff <= 1 and self.curl_rings >= 0,
-             "curl_lift", "curl_lift ≥ 0, curl_falloff in [0, 1], curl_rings ≥ 0")
-        need(0 <= self.ao_strength <= 1 and self.ao_radius_px >= 0, "ao_strength",
-             "ao_strength in [0, 1], ao_radius_px ≥ 0")
-        need(self.padding_px is None or self.padding_px >= 0, "padding_px", "None or ≥ 0")
-
+        check_params(self)
 
     @property
     def padding(self) -> int:

@@ -6,9 +6,9 @@ directions of increasing u and of increasing v on the surface (from the UV deriv
 per vertex they are accumulated with corner-angle weights, Gram–Schmidt-orthogonalised
 against the vertex normal, and the handedness ``w = sign((N × T) · B)`` records mirrored
 UVs (bitangent = (N × T)·w; docs/conventions.md, "tangent basis").  It is not
-bit-identical to the reference MikkTSpace library (which also merges identical tangent spaces across a vertex's faces
-and handles degenerate UVs in its own way; no maintained Python binding of it installs
-here), so the exporters write these tangents explicitly and engines use them instead of
+bit-identical to the reference MikkTSpace library (which also merges identical tangent
+spaces across a vertex's faces and handles degenerate UVs in its own way; no maintained
+Python binding of it installs here), so the exporters write these tangents explicitly and engines use them instead of
 recomputing: baker and renderer then agree by construction.
 
 UV convention: glTF's, (0, 0) at the top-left of the image, v growing downward.  The

@@ -46,8 +46,9 @@ interpolating on the CPU needs the full supersampled image in host memory (1 GiB
 channel group at 2048², 4×).  The GL's own interpolation of varyings is set up per
 framebuffer and promises no tile independence, which is why it is not used.
 
-Testing: ``tests/baker/pipeline/test_raster.py`` (analytic areas, exact constants, linear ramps, the row
-orientation, anti-aliased edges, tile independence, the failure without EGL).
+Testing: ``tests/baker/pipeline/test_raster.py`` (analytic areas, exact constants, linear
+ramps, the row orientation, anti-aliased edges, tile independence, the failure without
+EGL).
 """
 
 from .context import EGLUnavailable, gl_context, renderer_info

@@ -27,9 +27,17 @@ def _vec(k: int) -> str:
     return "float" if k == 1 else f"vec{k}"
 
 
+def face_vectors(groups: int, conservative: bool) -> list[str]:
+    """Names of the flat per-face vec4 data passed from the vertex to the fragment shader, in
+    vertex-buffer order: the conservative bounding box, and per group of 4 channels a
+    (corner 0), d = a1 − a0 and e = a2 − a0."""
+    return (["box"] if conservative else []) + [f"{x}{g}" for g in range(groups) for x in "ade"]
+
+
 def draw_source(channels: int, conservative: bool) -> tuple[str, str]:
     groups = (channels + 3) // 4
     comps = layout(channels)
+    flat = face_vectors(groups, conservative)
     vs = ["#version 330 core",
           "in vec4 in_pos;      // xy: drawn corner, zw: origin corner p0 (global samples)",
           "in vec4 in_minv;     // inverse of [p1 - p0, p2 - p0], row-major",
@@ -37,29 +45,18 @@ def draw_source(channels: int, conservative: bool) -> tuple[str, str]:
           "uniform vec2 scale;     // 2 / viewport size in samples (a power of two)",
           "flat out vec2 v_origin;",
           "flat out vec4 v_minv;"]
-    if conservative:
-        vs += ["in vec4 in_box;", "flat out vec4 v_box;"]
-    for g in range(groups):
-        vs += [f"in vec4 in_a{g};", f"in vec4 in_d{g};", f"in vec4 in_e{g};",
-               f"flat out vec4 v_a{g};", f"flat out vec4 v_d{g};", f"flat out vec4 v_e{g};"]
+    vs += [f"in vec4 in_{x}; flat out vec4 v_{x};" for x in flat]
     vs += ["void main() {",
            "    gl_Position = vec4((in_pos.xy - vp_origin) * scale - 1.0, 0.0, 1.0);",
            "    v_origin = in_pos.zw;",
            "    v_minv = in_minv;"]
-    if conservative:
-        vs += ["    v_box = in_box;"]
-    for g in range(groups):
-        vs += [f"    v_a{g} = in_a{g};", f"    v_d{g} = in_d{g};", f"    v_e{g} = in_e{g};"]
-    vs += ["}"]
+    vs += [f"    v_{x} = in_{x};" for x in flat] + ["}"]
 
     fs = ["#version 330 core",
           "uniform vec2 tile_origin; // the framebuffer's lower-left corner in global samples",
           "flat in vec2 v_origin;",
           "flat in vec4 v_minv;"]
-    if conservative:
-        fs += ["flat in vec4 v_box;"]
-    for g in range(groups):
-        fs += [f"flat in vec4 v_a{g};", f"flat in vec4 v_d{g};", f"flat in vec4 v_e{g};"]
+    fs += [f"flat in vec4 v_{x};" for x in flat]
     for j, k in enumerate(comps):
         fs += [f"layout(location = {j}) out {_vec(k)} out{j};"]
     fs += ["void main() {",
@@ -99,30 +96,26 @@ def reduce_source(channels: int, supersample: int) -> tuple[str, str]:
           f"const int S = {supersample};"]
     for j, k in enumerate(comps):
         fs += [f"uniform sampler2D src{j};", f"layout(location = {j}) out {_vec(k)} dst{j};"]
+    def each(statement: str) -> str:   # one GLSL line: the statement for every attachment j
+        return " ".join(statement.format(j=j) for j in range(n))
+
+    # mean = first covered sample + mean of the differences to it: exact for constants
     fs += ["void main() {",
            "    ivec2 base = ivec2(gl_FragCoord.xy) * S;",
-           "    float n = 0.0;"]
-    for j in range(n):
-        fs += [f"    vec4 r{j} = vec4(0.0);", f"    vec4 s{j} = vec4(0.0);"]
-    fs += ["    for (int y = 0; y < S; ++y) {",
+           "    float n = 0.0;",
+           "    " + each("vec4 r{j} = vec4(0.0); vec4 s{j} = vec4(0.0);"),
+           "    for (int y = 0; y < S; ++y) {",
            "        for (int x = 0; x < S; ++x) {",
-           "            ivec2 q = base + ivec2(x, y);"]
-    for j in range(n):
-        fs += [f"            vec4 c{j} = texelFetch(src{j}, q, 0);"]
-    # mean = first covered sample + mean of the differences to it: exact for constants
-    fs += [f"            if (c{last}.{_XYZW[cov_comp]} > 0.5) {{",
-           "                if (n == 0.0) {"]
-    for j in range(n):
-        fs += [f"                    r{j} = c{j};"]
-    fs += ["                }"]
-    for j in range(n):
-        fs += [f"                s{j} += c{j} - r{j};"]
-    fs += ["                n += 1.0;",
+           "            ivec2 q = base + ivec2(x, y);",
+           "            " + each("vec4 c{j} = texelFetch(src{j}, q, 0);"),
+           f"            if (c{last}.{_XYZW[cov_comp]} > 0.5) {{",
+           "                if (n == 0.0) { " + each("r{j} = c{j};") + " }",
+           "                " + each("s{j} += c{j} - r{j};"),
+           "                n += 1.0;",
            "            }",
            "        }",
-           "    }"]
-    for j in range(n):
-        fs += [f"    vec4 m{j} = n > 0.0 ? r{j} + s{j} / n : vec4(0.0);"]
+           "    }",
+           "    " + each("vec4 m{j} = n > 0.0 ? r{j} + s{j} / n : vec4(0.0);")]
     fs += [f"    m{last}.{_XYZW[cov_comp]} = n / float(S * S);"]
     for j, k in enumerate(comps):
         swz = "" if k == 4 else "." + _XYZW[:k]

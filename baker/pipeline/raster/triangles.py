@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import context
-from .glsl import draw_source, layout, reduce_source
+from .glsl import draw_source, face_vectors, layout, reduce_source
 
 #: Largest supersampled tile edge in samples: 2048² RGBA32F is 64 MiB per attachment.
 DEFAULT_TILE_SAMPLES = 2048
@@ -162,10 +162,8 @@ def _face_data(uv, attributes, faces, size_samples, snap, conservative):
 
 
 def _attribute_names(channels: int, conservative: bool) -> list[str]:
-    names = ["in_pos", "in_minv"] + (["in_box"] if conservative else [])
-    for g in range((channels + 3) // 4):
-        names += [f"in_a{g}", f"in_d{g}", f"in_e{g}"]
-    return names
+    groups = (channels + 3) // 4
+    return ["in_pos", "in_minv"] + [f"in_{x}" for x in face_vectors(groups, conservative)]
 
 
 # --------------------------------------------------------------------------- rasterize

@@ -1,0 +1,64 @@
+"""Every tools/ script runs, with tiny settings, and prints what it promises (one
+``name: value`` line per figure for the benchmarks)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+from conftest import REPO
+
+pytestmark = pytest.mark.usefixtures("gl")   # the bake tools need a real EGL context
+TOOLS = REPO / "tools"
+FIGURE = re.compile(r"^[a-z][a-z0-9_-]*: \S")
+
+
+def run(script: str, *args: str) -> str:
+    done = subprocess.run([sys.executable, str(TOOLS / script), *args], capture_output=True,
+                          text=True, timeout=600, cwd=REPO, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def figures(out: str) -> dict[str, str]:
+    lines = out.strip().splitlines()
+    assert lines and all(FIGURE.match(line) for line in lines), out
+    return dict(line.split(": ", 1) for line in lines)
+
+
+def test_every_tool_has_a_smoke_test():
+    assert {p.name for p in TOOLS.glob("*.py")} == {
+        "bench_sim.py", "bench_bake.py", "bench_raster.py", "gallery.py",
+        "make_preset_images.py"}, "a new tool needs a smoke test here"
+
+
+def test_bench_sim_quick():
+    f = figures(run("bench_sim.py", "--quick", "--repeat", "1"))
+    assert len(f) >= 3 and all(float(v) >= 0 for v in f.values())
+
+
+def test_bench_bake_quick():
+    f = figures(run("bench_bake.py", "--quick"))
+    for key in ("simulate_s", "rasterize_s", "bake_s", "gather_s", "write_s", "total_s"):
+        assert float(f[key]) >= 0, key
+    assert float(f["total_s"]) >= float(f["bake_s"]) and int(f["crack_events"]) > 0
+
+
+def test_bench_raster_quick():
+    f = figures(run("bench_raster.py", "--quick", "--repeat", "1"))
+    assert "renderer" in f and any(k.startswith("raster_") for k in f)
+
+
+def test_gallery_quick(tmp_path):
+    f = figures(run("gallery.py", "--quick", "--out", str(tmp_path), "--size", "32"))
+    names = {p.stem for p in tmp_path.glob("*.png")}
+    assert names == {k[:-2] for k in f} and len(names) == len(list((REPO / "presets")
+                                                                    .glob("*.toml")))
+
+
+def test_make_preset_images_reproduces_the_shipped_image(tmp_path):
+    run("make_preset_images.py", "--out", str(tmp_path))
+    assert (tmp_path / "image-stress.png").read_bytes() == \
+        (REPO / "presets" / "image-stress.png").read_bytes()
