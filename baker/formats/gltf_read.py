@@ -1,5 +1,6 @@
 """glTF 2.0 reader: the one parser of ``.glb`` / ``.gltf`` files, shared by the loader's
-texture lookup (:mod:`baker.pipeline.textures_in`) and the preview (:mod:`baker.app.preview`).
+texture lookup (:mod:`baker.pipeline.input_textures`) and the preview
+(:mod:`baker.app.preview`).
 
 :func:`read_gltf` parses the container (glTF 2.0 §4.4: the GLB header, its JSON and BIN
 chunks, each 4-byte aligned; or a JSON ``.gltf``) into a :class:`GltfFile`, which resolves
