@@ -28,10 +28,11 @@ import json
 import os
 import shutil
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
+
+from .atomic import folder_via_temp
 
 #: Environment variable naming the validator package (or a folder holding it).
 VALIDATOR_ENV = "CRACKBAKE_GLTF_VALIDATOR"
@@ -118,8 +119,8 @@ def install_validator() -> Path:
     lock file) unless it is there; returns the package folder.
 
     A file lock in :func:`cache_dir` serialises concurrent installs; the package is built
-    in a temporary folder and renamed into place, so a killed install leaves nothing that
-    looks installed.
+    in a temporary folder and renamed into place (:func:`baker.formats.atomic.folder_via_temp`),
+    so a killed install leaves nothing that looks installed.
 
     Raises
     ------
@@ -137,8 +138,7 @@ def install_validator() -> Path:
         found = _package_in(target / "node_modules" / VALIDATOR_PACKAGE)
         if found is not None:
             return found
-        work = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-        try:
+        with folder_via_temp(target) as work:   # a killed install leaves nothing installed
             for name in _NPM_FILES:
                 (work / name).write_bytes(files(__package__).joinpath("npm", name).read_bytes())
             try:
@@ -152,10 +152,6 @@ def install_validator() -> Path:
                 last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
                 raise ValidatorUnavailable(f"npm could not install {VALIDATOR_PACKAGE}@"
                                            f"{VALIDATOR_VERSION} into {target}: {last}")
-            shutil.rmtree(target, ignore_errors=True)
-            os.replace(work, target)
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
     found = _package_in(target / "node_modules" / VALIDATOR_PACKAGE)
     if found is None:
         raise ValidatorUnavailable(f"npm ci left no {VALIDATOR_PACKAGE} package in {target}")

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from baker.formats.atomic import replace_via_temp
+
 from .meshcheck import checked_mesh
 
 MAX_FACES = 200_000  #: above this, xatlas takes minutes: simplify first
@@ -472,9 +474,7 @@ def main(argv: list[str] | None = None) -> int:
             chart = {k[6:]: z[k].item() for k in z.files if k.startswith("chart_")}
             res = xatlas_pack(z["positions"], z["faces"], int(z["resolution"]),
                               int(z["padding"]), chart)
-        tmp = args[1] + ".part.npz"
-        np.savez(tmp, **res)
-        os.replace(tmp, args[1])
+        replace_via_temp(args[1], lambda tmp: np.savez(tmp, **res), keep_suffix=True)
     except ImportError as exc:
         sys.stderr.write(f"{exc} (install xatlas: pip install 'xatlas>=0.0.9,<0.1')\n")
         return _EXIT_REPORTED
