@@ -3,8 +3,9 @@
 
 * material: the sRGB base colour (preset colours, or the input's own texture, blended by
   the crack mask), the ORM pack (R occlusion from the AO map, G roughness, B metal), the
-  bake's normal map in the profile's convention (the green channel flipped exactly when
-  they differ), Unity's HDRP mask map for that profile;
+  bake's normal map in the profile's convention (the green channel g → 1 − g when they
+  differ, on the texels before quantising, as if baked in that convention: a flat normal
+  stays (128, 128, 255)), Unity's HDRP mask map for that profile;
 * data maps: depth, height, curl, crack age, cell id, crack mask — the bake's own texels;
 * the crack graph (:mod:`.cracks`) and, on request, time-lapse frames (Fig. 14) replayed
   from the crack record (:func:`sim.frames`);
@@ -68,9 +69,9 @@ def gather(result: BakeResult, *, profile: Profile | str = "khronos",
     mask = stored_values(maps["crack_mask"].texels, "png8")[..., 0]
     ao = stored_values(maps["ao"].texels, "png8")[..., 0]
     orm = compose_orm(ao, mask, colors)
-    normal = stored_values(maps["normal"].texels, "png8")
+    normal = maps["normal"].texels
     if result.settings.normal_convention != prof.normal_convention:
-        normal = flip_green(normal)   # OpenGL ↔ DirectX: the green channel flips exactly
+        normal = flip_green(normal)   # OpenGL ↔ DirectX, before quantising: flat stays 128
     data = {k: _data_map(prof, a, maps[k]) for k in DATA_MAPS}
     if prof.mask_map:
         data["mask_map"] = _texture(prof, "mask_map", a, compose_mask_map(orm, mask), "png8",

@@ -71,8 +71,10 @@ def compose_mask_map(orm: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def flip_green(normal_texels: np.ndarray) -> np.ndarray:
-    """An 8-bit normal map's texels (values v / 255 as stored) in the other convention
-    (OpenGL +Y ↔ DirectX −Y): the green channel becomes 1 − g, exact in 8 bits."""
+    """Normal-map texels (n + 1) / 2 in the other convention (OpenGL +Y ↔ DirectX −Y): the
+    green channel becomes 1 − g, i.e. n_y → −n_y.  Flip before quantising: 8 bits cannot
+    hold 0.5, so flipping a stored 128 would give 127 where a bake in that convention
+    gives 128."""
     n = np.array(normal_texels, np.float32, copy=True)
     n[..., 1] = 1.0 - n[..., 1]
     return n

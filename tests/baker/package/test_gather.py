@@ -62,7 +62,7 @@ def test_base_color_darkens_in_cracks(tile_bake):
     assert lum[mask > 0.9].mean() < 0.6 * lum[mask < 0.05].mean()
 
 
-def test_unreal_names_every_file_and_flips_the_normal_exactly(tile_bake):
+def test_unreal_names_every_file_and_flips_the_normal(tile_bake):
     gl, dx = gather(tile_bake), gather(tile_bake, profile="unreal")
     assert dx.file_stem == "SM_tile" and dx.name == "tile"
     assert names(dx) == {"T_tile_D.png", "T_tile_N.png", "T_tile_ORM.png", "T_tile_Mask.png",
@@ -71,8 +71,12 @@ def test_unreal_names_every_file_and_flips_the_normal_exactly(tile_bake):
     assert dx.maps.normal_green_down and not gl.maps.normal_green_down
     q_gl = np.rint(stored_values(gl.maps.normal.pixels, "png8") * 255)
     q_dx = np.rint(stored_values(dx.maps.normal.pixels, "png8") * 255)
-    np.testing.assert_array_equal(q_dx[..., 1], 255 - q_gl[..., 1])
     np.testing.assert_array_equal(q_dx[..., [0, 2]], q_gl[..., [0, 2]])
+    # n_y → −n_y: the decoded green channels mirror each other to within a quantisation step
+    assert np.abs((q_dx[..., 1] - 127.5) + (q_gl[..., 1] - 127.5)).max() <= 1
+    flat = np.abs(tile_bake.maps["normal"].texels[..., 1] - 0.5) < 1e-7
+    assert flat.mean() > 0.3      # crack-free texels: flat (128, 128, 255) in both conventions
+    assert (q_gl[..., 1][flat] == 128).all() and (q_dx[..., 1][flat] == 128).all()
     with pytest.raises(ValueError, match="profile"):
         gather(tile_bake, profile="cryengine")
 
