@@ -8,8 +8,9 @@ against the vertex normal, and the handedness ``w = sign((N × T) · B)`` record
 UVs (bitangent = (N × T)·w; docs/conventions.md, "tangent basis").  It is not
 bit-identical to the reference MikkTSpace library (which also merges identical tangent
 spaces across a vertex's faces and handles degenerate UVs in its own way; no maintained
-Python binding of it installs here), so the exporters write these tangents explicitly and engines use them instead of
-recomputing: baker and renderer then agree by construction.
+Python binding of it installs here), so the exporters write these tangents explicitly
+and engines use them instead of recomputing: baker and renderer then agree by
+construction.
 
 UV convention: glTF's, (0, 0) at the top-left of the image, v growing downward.  The
 tangent points toward +u (image right) and the bitangent toward −v (image up), so that a
