@@ -3,7 +3,7 @@
 Rooms (docs/architecture.md):
 
 * :mod:`baker.pipeline` — the bake, in memory: load and repair, simplify, unwrap,
-  tangents, refine and lift, simulate (``sim``), assemble, rasterise (moderngl), pad,
+  tangents, simulation mesh and lift, simulate (``sim``), assemble, rasterise (moderngl), pad,
   maps → :class:`~baker.pipeline.bake.BakeResult`.
 * :mod:`baker.package` — a pure ``gather`` from a bake to an
   :class:`~baker.package.asset.AssetPackage` (material, data maps, crack graph, engine

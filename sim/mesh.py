@@ -211,6 +211,9 @@ class CrackMesh:
         self.n_crack_edges = 0
         self.tips: dict[int, None] = {}  # insertion-ordered set
         self._dirty: set[int] = set()
+        # vertices whose faces update_geometry recomputed, for consumers that cache
+        # per-vertex data (sim.constraints); they clear it
+        self.changed_vertices: set[int] = set()
 
         # boundary flags
         fixed_mask = np.zeros(N, bool) if fixed is None else np.asarray(fixed, bool)
@@ -581,6 +584,7 @@ class CrackMesh:
         geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._clamped,
                                  self.beta_clamp, False)
         verts = np.unique(self._faces[idx])
+        self.changed_vertices.update(verts.tolist())
         lists = [self.vf[v] for v in verts.tolist()]
         ptr = np.zeros(len(lists) + 1, np.int64)
         ptr[1:] = np.cumsum([len(x) for x in lists])

@@ -107,3 +107,60 @@ def cylinder(around: int = 48, up: int = 32, radius: float = 0.3, height: float 
     faces[0::2] = t1
     faces[1::2] = t2
     return pos, faces
+
+
+def isotropic_plane(edge: float, size: float = 1.0, seed: int = 0
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """A square plane in z = 0 meshed isotropically (:func:`sim.isomesh.isotropic_mesh`).
+
+    Blue-noise vertices and Delaunay triangles of edge ≈ ``edge`` over two triangles
+    (the square's diagonal from (−s/2, −s/2) to (s/2, s/2) is the only line of edges it
+    keeps): no preferred direction, unlike :func:`plane`'s grid.
+
+    Returns
+    -------
+    positions : (N, 3) float64, faces : (M, 3) int64 (counter-clockwise seen from +z).
+    """
+    from .isomesh import isotropic_mesh
+
+    h = 0.5 * size
+    quad = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+    S = isotropic_mesh(quad, np.array([[0, 1, 2], [0, 2, 3]]), edge, seed=seed)
+    return S.positions, S.faces
+
+
+def isotropic_cylinder(edge: float, radius: float = 0.3, height: float = 1.0, seed: int = 0
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """An open tube around the z axis from z = 0 to ``height`` meshed isotropically.
+
+    The unrolled wall (circumference × height) is meshed by
+    :func:`sim.isomesh.isotropic_mesh` in its own flat coordinates over a coarse
+    parameter mesh (eight columns, the seam closed), then rolled up exactly: every
+    vertex lies on the cylinder, the rims are straight, edges have no preferred
+    direction (unlike :func:`cylinder`'s rows and columns).  Outward normals.
+    """
+    from .isomesh import isotropic_mesh
+
+    if not (edge > 0 and radius > 0 and height > 0):
+        raise ValueError(f"isotropic_cylinder: expected edge, radius, height > 0, got "
+                         f"{edge}, {radius}, {height}")
+    cols = 8
+    circ = 2.0 * np.pi * radius
+    i = np.arange(cols)
+    # parameter mesh: 2 rows of vertices, column c at u = c·circ/cols (column 8 ≡ 0)
+    u = np.concatenate([i, i]) * circ / cols
+    z = np.repeat([0.0, height], cols)
+    Lp = np.column_stack([u, z, np.zeros(2 * cols)])  # only for ids; geometry below
+    a, b = i, (i + 1) % cols
+    F = np.concatenate([np.column_stack([a, b, b + cols]), np.column_stack([a, b + cols, a + cols])])
+    uu = np.concatenate([np.column_stack([i, i + 1, i + 1]), np.column_stack([i, i + 1, i])])
+    zz = np.concatenate([np.column_stack([np.zeros(cols), np.zeros(cols), np.ones(cols)]),
+                         np.column_stack([np.zeros(cols), np.ones(cols), np.ones(cols)])])
+    xy = np.stack([uu * circ / cols, zz * height], axis=2)  # (2·cols, 3, 2) unrolled
+    S = isotropic_mesh(Lp, F, edge, corner_xy=xy, seed=seed)
+    uv = np.einsum("mkj,mjd->mkd", S.corner_bary, xy[S.face_param])  # per corner
+    flat = np.zeros((S.positions.shape[0], 2))
+    flat[S.faces.ravel()] = uv.reshape(-1, 2)  # a vertex's u is the same from any face, mod circ
+    theta = flat[:, 0] / radius
+    pos = np.column_stack([radius * np.cos(theta), radius * np.sin(theta), flat[:, 1]])
+    return pos, S.faces

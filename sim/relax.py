@@ -75,7 +75,7 @@ def nodal_forces(faces, W, stress, n_vertices, out):
 
 
 @nb.njit(cache=True, fastmath=True)
-def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp):
+def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None):
     """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
 
     Parameters
@@ -89,6 +89,10 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp)
         ``rate · dt`` per step (e.g. per-step shrinkage cδ, §4.2).
     g : (≥N, 3) float64 — scratch; holds the net forces of the last step on return.
     disp : (≥N, 3) float64 or None — accumulates ``Σ Δt g`` per node (for Eq. 15).
+    proj : (≥N, 3, 3) float64 or None — per-node projector applied to the net force
+        before it moves the node (``g_n ← P_n g_n``): identity for a free node, the
+        tangent-plane projector for a layer bonded to its substrate (see
+        :func:`sim.constraints.projectors`).  None: every node free (the paper).
     """
     M = faces.shape[0]
     N = n_vertices
@@ -108,6 +112,14 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp)
             g[fix_idx[k], 0] = 0.0
             g[fix_idx[k], 1] = 0.0
             g[fix_idx[k], 2] = 0.0
+        if proj is not None:
+            for n in range(N):
+                x = g[n, 0]
+                y = g[n, 1]
+                z = g[n, 2]
+                g[n, 0] = proj[n, 0, 0] * x + proj[n, 0, 1] * y + proj[n, 0, 2] * z
+                g[n, 1] = proj[n, 1, 0] * x + proj[n, 1, 1] * y + proj[n, 1, 2] * z
+                g[n, 2] = proj[n, 2, 0] * x + proj[n, 2, 1] * y + proj[n, 2, 2] * z
         if disp is not None:
             for n in range(N):
                 disp[n, 0] += dt * g[n, 0]

@@ -48,9 +48,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import relax, separation
+from .constraints import Projectors
 from .crack import CrackPolicy, crack_node
 from .fields.base import StressField
 from .mesh import CrackMesh, SimResult
+
+
+OPEN_BOUNDARIES = ("free", "symmetric")
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,13 @@ class SimParams:
     dt_safety : Δt as a fraction of the largest energy-stable step (≤ 1).
     reference_edge_length : edge length the relaxation times were tuned at (mesh
         units), or None to use them as given.
+    bonded : relax as a layer bonded to its substrate: the virtual displacement (Eq. 4)
+        is projected onto the surface's tangent plane (glaze; a departure from the
+        paper, see :mod:`sim.constraints`).
+    open_boundary : ``"free"`` (the paper, §4.1) or ``"symmetric"``: open-boundary nodes
+        slide along the boundary but not across it, as on a mirror plane — a tile cut
+        out of a larger field (a departure, see :mod:`sim.constraints`).  Fixed
+        boundaries stay fixed either way.
     """
 
     toughness: float = 0.95
@@ -94,6 +105,8 @@ class SimParams:
     round_band: float = 0.5
     dt_safety: float = 0.9
     reference_edge_length: float | None = None
+    bonded: bool = False
+    open_boundary: str = "free"
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -118,6 +131,8 @@ class SimParams:
         need(0 < self.dt_safety <= 1, "dt_safety", "in (0, 1]")
         need(self.reference_edge_length is None or self.reference_edge_length > 0,
              "reference_edge_length", "None or > 0")
+        need(self.open_boundary in OPEN_BOUNDARIES, "open_boundary",
+             f"one of {list(OPEN_BOUNDARIES)}")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -160,6 +175,7 @@ class Simulation:
         self.stop_reason = "not run"
         self._g = np.zeros((0, 3))
         self._blocked: set[int] = set()
+        self._projectors = Projectors(False, False)
 
     # -- kernels on the live arrays
     def _dt(self, safety: float) -> float:
@@ -173,7 +189,8 @@ class Simulation:
         if self._g.shape[0] < m.n_vertices:
             self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
         relax.relax_steps(m.faces, m.W, m.stress, m.fixed, m.n_vertices, dt,
-                          n_steps, m.rate if with_rate else None, self._g, m.displacement)
+                          n_steps, m.rate if with_rate else None, self._g, m.displacement,
+                          self._projectors.update(m))
         self.n_steps += n_steps
         self.time += n_steps * dt
 
@@ -210,6 +227,7 @@ class Simulation:
         pass_index = self.n_passes
         self.n_passes += 1
         m.update_geometry()
+        self._projectors = Projectors(params.bonded, params.open_boundary == "symmetric")
         if reset_stress:
             m.stress[:] = 0.0
         m.rate[:] = 0.0

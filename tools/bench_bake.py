@@ -7,7 +7,7 @@ The input is a procedural bumpy sphere (5,120 triangles) simplified to a 2,000-f
 output mesh L, unwrapped with xatlas, refined to ~20k simulation triangles, cracked with
 uniform-shrinkage mud (finished cracks, gaps, walls) and baked at 2048² with 2×
 supersampling.  Figures: the bake's stages (``load_s``, ``simplify_s``, ``unwrap_s``,
-``refine_s``, ``simulate_s``, ``post_s``, ``assemble_s``, ``rasterize_s`` — all maps in one
+``sim_mesh_s``, ``simulate_s``, ``post_s``, ``assemble_s``, ``rasterize_s`` — all maps in one
 pass —, ``pad_s``, ``maps_s``), ``bake_s`` (all of them), ``gather_s`` (the asset package),
 ``write_s`` (textures, .glb, records), ``total_s``, plus ``sim_triangles`` and
 ``crack_events``; the renderer is printed as ``renderer`` (llvmpipe here).  One warm-up

@@ -1,11 +1,11 @@
 """The bake pipeline: stages with typed hand-offs, all in memory (docs/architecture.md).
 
     load (+ repair, input textures) → output_mesh (simplify, unwrap, tangents) →
-    simulate (refine + lift, passes, finish; widen, walls, curl) → assembly → raster →
+    simulate (isotropic S + lift, passes, finish; widen, walls, curl) → assembly → raster →
     pad → maps  =  :func:`bake` → :class:`BakeResult`
 
 Modules: :mod:`.load`, :mod:`.repair`, :mod:`.input_textures`, :mod:`.simplify`,
-:mod:`.unwrap`, :mod:`.tangents`, :mod:`.output_mesh`, :mod:`.refine`, :mod:`.simulate`,
+:mod:`.unwrap`, :mod:`.tangents`, :mod:`.output_mesh`, :mod:`.lift`, :mod:`.simulate`,
 :mod:`.fields` (atlas-bound stress fields), :mod:`.assembly`, :mod:`.raster` (moderngl),
 :mod:`.pad`, :mod:`.maps` (the map definitions), :mod:`.settings`, :mod:`.bake` (the
 orchestrator).  The names below are imported on first use, so importing one stage does

@@ -1,8 +1,8 @@
-"""The baking pipeline: input mesh → simplified, unwrapped output mesh L → simulation on a
-refinement S of L → maps in L's atlas, all in memory.
+"""The baking pipeline: input mesh → simplified, unwrapped output mesh L → simulation on an
+isotropic mesh S conforming to L → maps in L's atlas, all in memory.
 
     load (+ repair) → simplify (or keep) → unwrap L (or keep its UVs) → tangents →
-    refine L into S (lift S onto the input when L was simplified) → simulate on S →
+    mesh L into S (lift S onto the input when L was simplified) → simulate on S →
     finish, widen, walls, curl → assemble S and the walls in L's UV space → rasterise
     (moderngl, EGL) → pad → maps
 

@@ -22,7 +22,7 @@ from .unwrap import unwrap
 @dataclass(frozen=True)
 class OutputMesh:
     """L with its atlas: ``positions`` (n, 3) and ``faces`` (m, 3) of the welded mesh the
-    simulation mesh refines; ``atlas_faces`` (m, 3) into atlas vertices with ``uv`` (k, 2)
+    simulation mesh conforms to; ``atlas_faces`` (m, 3) into atlas vertices with ``uv`` (k, 2)
     (glTF convention) and ``vmapping`` (k,) atlas vertex → L vertex; ``frames`` per atlas
     vertex."""
 

@@ -1,4 +1,4 @@
-"""The cracking stages of a bake: refine L into the simulation mesh S, lift S onto the
+"""The cracking stages of a bake: mesh L into the simulation mesh S, lift S onto the
 input, run the passes and finish the cracks (Iben & O'Brien 2009, §3–§5), then open the
 gaps, build the side walls and curl the rims (§5, Eq. 15, Fig. 13).
 
@@ -17,18 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import CrackMesh, SimResult, Simulation, finish_cracks, post
+from sim.isomesh import isotropic_mesh
 from sim.post.walls import Walls
 
 from .fields import AtlasBoundField
 from .load import LoadedMesh
 from .output_mesh import OutputMesh
-from .refine import lift, refine
+from .lift import lift
 from .settings import BakeSettings, Pass
-
-#: Refinement overshoot: longest-edge bisection until every edge ≤ the target leaves edges
-#: of 0.5–1 × the target, so the first target is this much above the equilateral edge.
-REFINE_OVERSHOOT = 1.4
-
 
 @dataclass(frozen=True)
 class CrackedSurface:
@@ -54,22 +50,15 @@ def simulate_on(L: OutputMesh, mesh: LoadedMesh, simplified: bool, settings: Bak
                 passes: Sequence[Pass], seed: int, timings: dict[str, float],
                 fixed_selector: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                 on_event=None) -> tuple[SimResult, float]:
-    """Refine L into S, lift it onto the input when simplified, run the passes and
-    finish.  Returns the crack record and S's mean edge length h (mesh units); adds
-    ``refine`` and ``simulate`` seconds to ``timings``."""
+    """Mesh L into S (isotropic, conforming), lift it onto the input when simplified, run
+    the passes and finish.  Returns the crack record and S's mean edge length h (mesh units); adds
+    ``sim_mesh`` and ``simulate`` seconds to ``timings``."""
     t = time.perf_counter()
-    # Bisection until every edge ≤ the target leaves edges of 0.5–1 × the target: correct
-    # the target once or twice so S lands near the requested triangle count.
-    edge = REFINE_OVERSHOOT * _edge_for(L.positions, L.faces, settings.sim_triangles)
-    S = refine(L.positions, L.faces, edge)
-    for _ in range(2):
-        ratio = S.faces.shape[0] / settings.sim_triangles
-        if 0.77 < ratio < 1.3 or (ratio <= 0.77 and S.faces.shape[0] <= L.faces.shape[0]):
-            break
-        edge *= math.sqrt(ratio)
-        S = refine(L.positions, L.faces, edge)
+    # an isotropic S (sim.isomesh): no preferred edge direction for cracks to follow
+    S = isotropic_mesh(L.positions, L.faces, _edge_for(L.positions, L.faces,
+                                                       settings.sim_triangles))
     spos = lift(S, mesh.positions, mesh.faces) if simplified else S.positions
-    timings["refine"] = time.perf_counter() - t
+    timings["sim_mesh"] = time.perf_counter() - t
     t = time.perf_counter()
     fixed = None if fixed_selector is None else fixed_selector(spos, S.faces)
     cm = CrackMesh(spos, S.faces, face_param=S.face_param, corner_bary=S.corner_bary,

@@ -1,5 +1,5 @@
-"""Refinement of L into the simulation mesh S and its lift onto the input
-(baker.pipeline.refine).
+"""The simulation mesh S of a real output mesh L (sim.isomesh) and its lift onto the
+input (baker.pipeline.lift).
 
 Real meshes come from ../shared/meshes (see its README); tests that need them skip when
 that folder is absent (a fresh clone).
@@ -7,29 +7,24 @@ that folder is absent (a fresh clone).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import trimesh
-from mesh_checks import edge_lengths, edge_use, is_watertight_oriented, min_angles, total_area
+from mesh_checks import edge_use, is_watertight_oriented, total_area
 
-from baker.pipeline import refine as refine_mod
+from baker.pipeline import lift as lift_mod
+from baker.pipeline.lift import closest_point_on_triangles, closest_points, lift
 from baker.pipeline.load import load_mesh
-from baker.pipeline.refine import closest_point_on_triangles, closest_points, lift, refine
 from baker.pipeline.simplify import simplify
 from sim.invariants import validate
+from sim.isomesh import isotropic_mesh
 from sim.mesh import CrackMesh
 from sim.primitives import icosphere
 
 
-def check_refinement(Lp, Lf, r, target):
-    """Conforming, bounded edges, bounded angles, area kept, exact barycentrics."""
+def check_sim_mesh(Lp, Lf, r):
+    """Area kept, exact barycentrics, a valid cracking mesh on L, L's vertices kept."""
     assert r.faces.dtype == np.int64 and r.face_param.shape == (r.faces.shape[0],)
-    assert edge_lengths(r.positions, r.faces).max() <= target * (1 + 1e-12)
-    # Rosenberg & Stenger: each S face keeps ≥ half its L face's smallest angle
-    ratio = min_angles(r.positions, r.faces) / min_angles(Lp, Lf)[r.face_param]
-    assert ratio.min() >= 0.5 * (1 - 1e-9)
     assert total_area(r.positions, r.faces) == pytest.approx(total_area(Lp, Lf), rel=1e-12)
     np.testing.assert_allclose(r.corner_bary.sum(axis=2), 1.0, atol=1e-12)
     assert r.corner_bary.min() >= 0.0
@@ -42,60 +37,33 @@ def check_refinement(Lp, Lf, r, target):
     np.testing.assert_array_equal(r.positions[L_vertices], Lp[r.vertex_l[L_vertices]])
 
 
-def test_refine_box_is_conforming_and_watertight():
+def test_sim_mesh_of_a_box_is_conforming_and_watertight():
     box = trimesh.creation.box(extents=(1.0, 2.0, 0.5))
     Lp, Lf = np.asarray(box.vertices), np.asarray(box.faces)
-    r = refine(Lp, Lf, 0.15)
-    check_refinement(Lp, Lf, r, 0.15)
+    r = isotropic_mesh(Lp, Lf, 0.15)
+    check_sim_mesh(Lp, Lf, r)
     assert is_watertight_oriented(r.faces)
     V, F = r.positions.shape[0], r.faces.shape[0]
     assert V - F // 2 * 3 + F == 2  # Euler characteristic of a sphere (E = 3F/2)
     assert F > 12 * 20
 
 
-def test_refine_irregular_simplified_mesh(meshes):
+def test_sim_mesh_of_an_irregular_simplified_mesh(meshes):
     m = load_mesh(meshes / "teapot.stl")  # open: boundaries must subdivide conformingly
     Lp, Lf = simplify(m.positions, m.faces, target_faces=600)
-    target = 0.5 * np.median(edge_lengths(Lp, Lf))
-    r = refine(Lp, Lf, target)
-    check_refinement(Lp, Lf, r, target)
+    r = isotropic_mesh(Lp, Lf, 0.5 * np.median(np.linalg.norm(
+        Lp[Lf[:, 1]] - Lp[Lf[:, 0]], axis=1)))
+    check_sim_mesh(Lp, Lf, r)
     # open boundary: S's boundary edges are exactly L's boundary edges, subdivided
     _, cl = edge_use(Lf)
     _, cs = edge_use(r.faces)
     assert np.any(cl == 1) and np.any(cs == 1) and cs.max() <= 2
 
 
-def test_refine_speed_2k_to_20k(meshes):
-    m = load_mesh(meshes / "fandisk.obj")
-    Lp, Lf = simplify(m.positions, m.faces, target_faces=2000)
-    target = 0.5 * edge_lengths(Lp, Lf).mean()  # bisection leaves edges in (h/2, h]
-    refine(Lp, Lf, target)  # warm-up
-    t0 = time.perf_counter()
-    r = refine(Lp, Lf, target)
-    elapsed = time.perf_counter() - t0
-    assert 15_000 <= r.faces.shape[0] <= 30_000
-    assert edge_lengths(r.positions, r.faces).max() <= target
-    assert elapsed < 1.0, f"refining 2k → {r.faces.shape[0]} faces took {elapsed:.2f} s"
-
-
-def test_refine_arguments():
-    p, f = icosphere(0)
-    for t in (0.0, -1.0, np.nan):
-        with pytest.raises(ValueError, match="target_edge"):
-            refine(p, f, t)
-    with pytest.raises(ValueError, match="max_faces"):
-        refine(p, f, 1e-3, max_faces=10_000)
-    with pytest.raises(ValueError, match="non-degenerate"):
-        refine([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]], 0.1)
-    r = refine(p, f, 10.0)  # already fine enough: S = L
-    np.testing.assert_array_equal(r.faces, f)
-    assert r.passes == 0
-
-
 def test_lift_onto_the_dense_input():
     P, F = icosphere(4)  # dense input, 5120 faces
     Lp, Lf = icosphere(1)  # coarse output mesh, 80 faces, inside the sphere
-    r = refine(Lp, Lf, 0.1)
+    r = isotropic_mesh(Lp, Lf, 0.1)
     bary = r.corner_bary.copy()
     lifted = lift(r, P, F)
     np.testing.assert_array_equal(r.corner_bary, bary)  # parameterisation untouched
@@ -108,8 +76,8 @@ def test_lift_onto_the_dense_input():
     for i in sample:
         q = np.repeat(r.positions[i][None], T.shape[0], axis=0)
         cp = trimesh.triangles.closest_point(T, q)
-        best = cp[np.argmin(np.linalg.norm(cp - q, axis=1))]
-        assert np.linalg.norm(best - lifted[i]) <= 1e-9
+        best = np.linalg.norm(cp - q, axis=1).min()  # (two faces can be equally close)
+        assert abs(np.linalg.norm(lifted[i] - r.positions[i]) - best) <= 1e-12
         dist = np.linalg.norm(trimesh.triangles.closest_point(T, np.repeat(lifted[i][None],
                                                                            T.shape[0], 0))
                               - lifted[i], axis=1).min()
@@ -136,7 +104,7 @@ def test_closest_point_kernel():
                                trimesh.triangles.closest_point(t, p), atol=1e-12)
     # the candidate search agrees with brute force on a mesh of very uneven faces
     box = trimesh.creation.box()
-    r = refine(np.asarray(box.vertices), np.asarray(box.faces), 0.3)
+    r = isotropic_mesh(np.asarray(box.vertices), np.asarray(box.faces), 0.3)
     Vp = np.vstack([r.positions, box.vertices])
     Vf = np.vstack([r.faces[: r.faces.shape[0] // 2], box.faces + r.positions.shape[0]])
     q = rng.uniform(-1, 1, size=(300, 3))
@@ -146,4 +114,4 @@ def test_closest_point_kernel():
         all_cp = trimesh.triangles.closest_point(T, np.repeat(q[i][None], T.shape[0], 0))
         d = np.linalg.norm(all_cp - q[i], axis=1)
         assert dist[i] == pytest.approx(d.min(), abs=1e-12)
-    assert refine_mod.LIFT_CHUNK > 0
+    assert lift_mod.LIFT_CHUNK > 0

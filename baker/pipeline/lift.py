@@ -1,0 +1,178 @@
+"""Lifting the simulation mesh S onto the dense input surface, when L was simplified.
+
+S (:func:`sim.isomesh.isotropic_mesh`) lies in L: every S face inside one L face
+(``face_param``) with exact barycentric corners (``corner_bary``), the parameterisation
+the maps are drawn in.  When L is a simplification of the input, :func:`lift` moves S's
+vertices to the exact closest points of the input surface, so the simulation sees the
+true shape and the normal and height maps carry the input's detail, while the
+parameterisation in L is untouched.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: skipped
+LIFT_CHUNK = 16384  #: lift: query points per batch (bounds the candidate-pair memory)
+
+
+def lift(S, input_positions, input_faces) -> np.ndarray:
+    """Move every S vertex to the closest point of the original (dense) input surface.
+
+    Used when L was simplified from the input: S then follows the input's detail while
+    keeping its topology and its parameterisation in L (``S.corner_bary`` and
+    ``face_param`` are not touched; build the CrackMesh without ``param_positions``).
+
+    Parameters
+    ----------
+    S : :class:`sim.isomesh.IsoMesh` (or anything with ``positions`` (n, 3)).
+    input_positions : (P, 3) array_like of float — the dense input's vertices.
+    input_faces : (Q, 3) array_like of int — its triangles.
+
+    Returns
+    -------
+    (n, 3) float64 — the lifted S positions.
+    """
+    closest, _, _ = closest_points(S.positions, input_positions, input_faces)
+    return closest
+
+
+def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact closest points of a triangle mesh to query points.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like of float — queries.
+    positions : (P, 3) array_like of float; faces : (Q, 3) array_like of int — the mesh.
+
+    Returns
+    -------
+    closest : (n, 3) float64 — closest surface point of each query.
+    face : (n,) int64 — the face it lies on (the lowest index among equally close ones).
+    distance : (n,) float64 — distance from the query to it.
+
+    Notes
+    -----
+    The nearest mesh vertex (k-d tree) bounds the distance ``d``; a face can be closer
+    only if its centroid lies within ``d + r`` of the query, ``r`` being the face's
+    largest centroid–corner distance.  Faces are grouped by ``r`` (powers of two), each
+    group searched with its own k-d tree of centroids, and every candidate face is
+    tested exactly with :func:`closest_point_on_triangles`.  Zero-area faces are
+    skipped (their points lie on their neighbours' edges in any usable mesh).
+    """
+    from scipy.spatial import cKDTree
+
+    q = np.ascontiguousarray(points, dtype=np.float64)
+    V = np.ascontiguousarray(positions, dtype=np.float64)
+    Fc = np.asarray(faces, dtype=np.int64)
+    if q.ndim != 2 or q.shape[1] != 3:
+        raise ValueError(f"points: expected an (n, 3) float array, got shape {q.shape}")
+    if V.ndim != 2 or V.shape[1] != 3 or Fc.ndim != 2 or Fc.shape[1] != 3 or Fc.shape[0] == 0:
+        raise ValueError(f"input mesh: expected (P, 3) positions and (Q, 3) faces, got "
+                         f"{V.shape} and {Fc.shape}")
+    if Fc.min() < 0 or Fc.max() >= V.shape[0] or not np.all(np.isfinite(V)):
+        raise ValueError("input mesh: expected finite positions and face indices in range")
+    size = _size(V)
+    keep = np.nonzero(_areas(V, Fc) > AREA_TOL * size * size)[0]
+    if keep.size == 0:
+        raise ValueError("input mesh: expected at least one non-degenerate face")
+    T = V[Fc[keep]]  # (Q', 3, 3)
+    cen = T.mean(axis=1)
+    rad = np.sqrt(((T - cen[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
+    vert_tree = cKDTree(V[np.unique(Fc[keep])])
+    level = np.floor(np.log2(np.maximum(rad, 1e-300) / rad.max())).astype(np.int64)
+    level = np.maximum(level, -30)  # ≤ 31 groups; the smallest holds all tinier faces
+    groups = []
+    for lv in np.unique(level):
+        members = np.nonzero(level == lv)[0]
+        groups.append((members, cKDTree(cen[members]), float(rad[members].max())))
+    slack = 1e-9 * size  # the bound is exact; this covers rounding only
+
+    n = q.shape[0]
+    out_p = np.empty((n, 3))
+    out_f = np.empty(n, np.int64)
+    out_d = np.empty(n)
+    for s in range(0, n, LIFT_CHUNK):
+        qc = q[s:s + LIFT_CHUNK]
+        dv, _ = vert_tree.query(qc)
+        qi_parts, ti_parts = [], []
+        for members, tree, r in groups:
+            hits = tree.query_ball_point(qc, dv + r + slack)
+            lens = np.fromiter((len(x) for x in hits), np.int64, count=len(hits))
+            if lens.sum() == 0:
+                continue
+            qi_parts.append(np.repeat(np.arange(qc.shape[0]), lens))
+            ti_parts.append(members[np.concatenate([np.asarray(x, np.int64) for x in hits])])
+        qi = np.concatenate(qi_parts)
+        ti = np.concatenate(ti_parts)
+        cp = closest_point_on_triangles(qc[qi], T[ti, 0], T[ti, 1], T[ti, 2])
+        d2 = ((cp - qc[qi]) ** 2).sum(axis=1)
+        order = np.lexsort((ti, d2, qi))
+        qs = qi[order]
+        first = order[np.concatenate([[True], qs[1:] != qs[:-1]])]
+        # every query has a candidate: the faces around its nearest vertex
+        out_p[s:s + qc.shape[0]] = cp[first]
+        out_f[s:s + qc.shape[0]] = keep[ti[first]]
+        out_d[s:s + qc.shape[0]] = np.sqrt(d2[first])
+    return out_p, out_f, out_d
+
+
+def closest_point_on_triangles(p, a, b, c) -> np.ndarray:
+    """Closest point of triangle (a, b, c) to p, row by row.
+
+    Parameters
+    ----------
+    p, a, b, c : (K, 3) float64 — query points and triangle corners (non-degenerate).
+
+    Returns
+    -------
+    (K, 3) float64.
+
+    Notes
+    -----
+    Voronoi-region test of Ericson, *Real-Time Collision Detection* (2005), §5.1.5,
+    vectorised: each row falls in exactly one region (vertex, edge or interior); the
+    regions are written lowest priority first so Ericson's test order wins.
+    """
+    ab, ac = b - a, c - a
+    ap, bp, cp = p - a, p - b, p - c
+    d1 = np.einsum("ij,ij->i", ab, ap)
+    d2 = np.einsum("ij,ij->i", ac, ap)
+    d3 = np.einsum("ij,ij->i", ab, bp)
+    d4 = np.einsum("ij,ij->i", ac, bp)
+    d5 = np.einsum("ij,ij->i", ab, cp)
+    d6 = np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v = vb / denom
+        w = vc / denom
+        out = a + ab * v[:, None] + ac * w[:, None]  # interior
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)
+        out[m] = (b + (c - b) * t_bc[:, None])[m]
+        t_ac = d2 / (d2 - d6)
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        out[m] = (a + ac * t_ac[:, None])[m]
+        m = (d6 >= 0) & (d5 <= d6)
+        out[m] = c[m]
+        t_ab = d1 / (d1 - d3)
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        out[m] = (a + ab * t_ab[:, None])[m]
+        m = (d3 >= 0) & (d4 <= d3)
+        out[m] = b[m]
+        m = (d1 <= 0) & (d2 <= 0)
+        out[m] = a[m]
+    return out
+
+
+def _areas(pos: np.ndarray, fcs: np.ndarray) -> np.ndarray:
+    p = pos[fcs]
+    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+
+
+def _size(pos: np.ndarray) -> float:
+    ext = float(np.ptp(pos, axis=0).max()) if pos.shape[0] else 1.0
+    return ext if ext > 0 else 1.0

@@ -1,0 +1,96 @@
+"""Constraints on the virtual displacement (sim.constraints): bonded layers and symmetric
+open boundaries, as projectors of Eq. 4's force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives, relax
+from sim.constraints import Projectors
+from sim.isomesh import isotropic_mesh
+from sim.post import vertex_normals
+
+
+def relaxed(mesh: CrackMesh, proj, steps=20):
+    """Uniform tension 1, ``steps`` relaxation steps; returns (stress, displacement)."""
+    mesh.stress[:] = 0.0
+    mesh.stress[:, :2] = 1.0
+    g = np.zeros((mesh.n_vertices, 3))
+    disp = np.zeros((mesh.n_vertices, 3))
+    dt = relax.stable_dt(mesh.faces, mesh.W, mesh.fixed, mesh.n_vertices)
+    relax.relax_steps(mesh.faces, mesh.W, mesh.stress, mesh.fixed, mesh.n_vertices, dt, steps,
+                      None, g, disp, proj)
+    return mesh.stress.copy(), disp
+
+
+def test_bonded_layer_cannot_relax_hoop_tension_by_moving_off_the_surface():
+    """A free membrane (the paper) relaxes uniform tension on a sphere by shrinking it
+    inward; a bonded layer moves only within the surface, so the tension stays."""
+    mesh = CrackMesh(*primitives.icosphere(3))
+    s_free, d_free = relaxed(mesh, None)
+    s_bond, d_bond = relaxed(mesh, Projectors(True, False).update(mesh))
+    n = vertex_normals(mesh.positions, mesh.faces)
+    assert np.abs(np.einsum("ij,ij->i", d_bond, n)).max() < 1e-12  # no motion along ν
+    assert np.einsum("ij,ij->i", d_free, n).mean() < -1e-3  # the free sphere shrinks
+    assert 1.0 - s_free[:, 0].mean() > 20 * (1.0 - s_bond[:, 0].mean())
+
+
+def test_bonded_changes_nothing_on_a_plane():
+    mesh = CrackMesh(*primitives.plane(8, rng=1))
+    s_free, d_free = relaxed(mesh, None)
+    s_bond, d_bond = relaxed(mesh, Projectors(True, False).update(mesh))
+    assert_allclose(s_bond, s_free, atol=1e-12)
+    assert_allclose(d_bond, d_free, atol=1e-12)
+
+
+def test_symmetric_boundary_holds_a_uniformly_stretched_tile_in_equilibrium():
+    """A mirror plane carries the field's tension: an uncracked tile under uniform tension
+    does not move at all, where free edges relax (and corners are held both ways)."""
+    P = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0.0]])
+    S = isotropic_mesh(P, np.array([[0, 1, 2], [0, 2, 3]]), 0.1)
+    mesh = CrackMesh(S.positions, S.faces)
+    s_free, _ = relaxed(mesh, None)
+    s_sym, d_sym = relaxed(mesh, Projectors(False, True).update(mesh))
+    assert np.abs(s_free - [1, 1, 0]).max() > 0.1
+    assert np.abs(s_sym - [1, 1, 0]).max() < 1e-12
+    assert np.abs(d_sym).max() < 1e-12
+
+
+def test_symmetric_boundary_nodes_slide_along_it_but_not_across():
+    P = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0.0]])
+    S = isotropic_mesh(P, np.array([[0, 1, 2], [0, 2, 3]]), 0.1)
+    mesh = CrackMesh(S.positions, S.faces)
+    proj = Projectors(False, True).update(mesh)
+    rng = np.random.default_rng(1)
+    mesh.stress[:] = rng.standard_normal(mesh.stress.shape)  # any stress: forces everywhere
+    g = np.zeros((mesh.n_vertices, 3))
+    disp = np.zeros((mesh.n_vertices, 3))
+    relax.relax_steps(mesh.faces, mesh.W, mesh.stress, mesh.fixed, mesh.n_vertices, 0.01, 1,
+                      None, g, disp, proj)
+    x, y = mesh.positions[:, 0], mesh.positions[:, 1]
+    on_x = np.isclose(np.abs(x), 0.5) & ~np.isclose(np.abs(y), 0.5)
+    on_y = np.isclose(np.abs(y), 0.5) & ~np.isclose(np.abs(x), 0.5)
+    corner = np.isclose(np.abs(x), 0.5) & np.isclose(np.abs(y), 0.5)
+    assert np.abs(disp[on_x, 0]).max() < 1e-15 and np.abs(disp[on_x, 1]).min() > 0
+    assert np.abs(disp[on_y, 1]).max() < 1e-15 and np.abs(disp[on_y, 0]).min() > 0
+    assert np.abs(disp[corner]).max() < 1e-15
+    inside = ~(on_x | on_y | corner)
+    assert np.abs(disp[inside, :2]).min() > 0
+
+
+def test_projectors_follow_the_cracks():
+    """After a cracking run the cached projectors equal a fresh computation."""
+    mesh = CrackMesh(*primitives.cylinder(24, 12, rng=2))
+    sim = Simulation(mesh, 2)
+    sim.run(SimParams(bonded=True, open_boundary="symmetric"), [UniformShrinkage(1.0, jitter=0.05)])
+    assert mesh.n_crack_edges > 20
+    cached = sim._projectors.update(mesh)
+    fresh = Projectors(True, True).update(mesh)
+    assert_allclose(cached, fresh, atol=1e-14)
+
+
+def test_open_boundary_must_be_known():
+    with pytest.raises(ValueError, match="open_boundary"):
+        SimParams(open_boundary="periodic")
