@@ -23,6 +23,13 @@ of Eqs. 1–9 is unchanged, and since ``P K P ⪯ K`` the stable step is unchang
   mirror plane neither relieves nor adds stress there (it is exact for an uncracked
   field under uniform tension), so a tile shows the field's own pattern.  Crack edges
   are never constrained: they are free boundaries (§4.1).
+* **Fixed boundary held along itself** (``SimParams.fixed_hold = "along"``) — the
+  paper's fixed boundary (§4.1) zeroes the whole force; this variant holds a fixed node
+  only along the boundary and lets it move across it.  It is what the fixed base of
+  Fig. 5 does for a bonded glaze: the foot holds the length of the glaze's edge (the
+  stress along the base cannot relax) while the stress across the edge relaxes as at
+  any edge of the layer, so cracks run down to the base and meet it at right angles.
+  (Clamping a bonded layer keeps both stresses, and cracks meet the base at any angle.)
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .mesh import FREE, CrackMesh
+from .mesh import FIXED, FREE, CrackMesh
 
 CORNER_EIG = 0.5  #: a conormal direction whose weight Σ c cᵀ exceeds this is held
 
@@ -68,22 +75,25 @@ class Projectors:
     ----------
     bonded : bool — project out the surface normal (bonded layer).
     symmetric : bool — hold open-boundary nodes across the boundary (mirror plane).
+    hold_along : bool — hold fixed-boundary nodes along the boundary only (they must
+        then not also be zeroed as fixed nodes: the simulation passes no fixed mask).
 
     :meth:`update` returns the (N, 3, 3) array for :func:`sim.relax.relax_steps` (None
     when neither is set), recomputing only the nodes whose faces changed since the last
     call (``CrackMesh.changed_vertices``).
     """
 
-    def __init__(self, bonded: bool, symmetric: bool):
+    def __init__(self, bonded: bool, symmetric: bool, hold_along: bool = False):
         self.bonded = bool(bonded)
         self.symmetric = bool(symmetric)
+        self.hold_along = bool(hold_along)
         self._P = np.zeros((0, 3, 3))
         self._mesh: CrackMesh | None = None  # the mesh the rows belong to
         self._n = 0  # nodes computed so far
 
     @property
     def active(self) -> bool:
-        return self.bonded or self.symmetric
+        return self.bonded or self.symmetric or self.hold_along
 
     def update(self, mesh: CrackMesh) -> np.ndarray | None:
         if not self.active:
@@ -116,26 +126,31 @@ class Projectors:
             _bonded_rows(mesh.faces, mesh.normals(), mesh.W, verts, ptr, inc, P)
         else:
             P[verts] = np.eye(3)
+        flags = mesh.flags[verts]
         if self.symmetric:
-            flags = mesh.flags
-            for v in verts[(flags[verts] & FREE) != 0].tolist():
-                P[v] = _hold_across_boundary(mesh, v, P[v])
+            for v in verts[(flags & FREE) != 0].tolist():
+                P[v] = _hold(mesh, v, P[v], across=True)
+        if self.hold_along:
+            for v in verts[(flags & FIXED) != 0].tolist():
+                P[v] = _hold(mesh, v, P[v], across=False)
 
 
-def _hold_across_boundary(mesh: CrackMesh, v: int, Pv: np.ndarray) -> np.ndarray:
-    """``Pv`` with the in-surface conormals of v's open (non-crack) boundary edges removed.
+def _hold(mesh: CrackMesh, v: int, Pv: np.ndarray, across: bool) -> np.ndarray:
+    """``Pv`` with motion across (``across``) or along v's boundary removed.
 
-    Each open boundary edge (v, z) of face f contributes ``c = (p_z − p_v) × n_f``
-    normalised; the eigenvectors of ``Σ c cᵀ`` whose eigenvalue exceeds ``CORNER_EIG``
-    are held: one on a straight or gently bent boundary, two at a corner.
+    Each boundary edge (v, z) that is not a crack edge, of face f, contributes its
+    in-surface conormal ``c = (p_z − p_v) × n_f`` (across) or its direction ``p_z − p_v``
+    (along), normalised; the eigenvectors of ``Σ c cᵀ`` whose eigenvalue exceeds
+    ``CORNER_EIG`` are held: one on a straight or gently bent boundary, two at a corner.
     """
     pos = mesh.positions
     S = np.zeros((3, 3))
     for z in mesh.boundary_neighbours(v):
         if mesh.is_crack_edge(v, z):
             continue
-        f = mesh.faces_on_edge(v, z)[0]
-        c = np.cross(pos[z] - pos[v], mesh.normals()[f])
+        c = pos[z] - pos[v]
+        if across:
+            c = np.cross(c, mesh.normals()[mesh.faces_on_edge(v, z)[0]])
         ln = np.linalg.norm(c)
         if ln > 0:
             c /= ln

@@ -55,6 +55,7 @@ from .mesh import CrackMesh, SimResult
 
 
 OPEN_BOUNDARIES = ("free", "symmetric")
+FIXED_HOLDS = ("all", "along")
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,9 @@ class SimParams:
         slide along the boundary but not across it, as on a mirror plane — a tile cut
         out of a larger field (a departure, see :mod:`sim.constraints`).  Fixed
         boundaries stay fixed either way.
+    fixed_hold : ``"all"`` (the paper, §4.1: a fixed node does not move) or ``"along"``:
+        a fixed node is held along the boundary only and moves freely across it — the
+        base of a bonded glaze (a departure, see :mod:`sim.constraints`).
     """
 
     toughness: float = 0.95
@@ -107,6 +111,7 @@ class SimParams:
     reference_edge_length: float | None = None
     bonded: bool = False
     open_boundary: str = "free"
+    fixed_hold: str = "all"
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -133,6 +138,7 @@ class SimParams:
              "reference_edge_length", "None or > 0")
         need(self.open_boundary in OPEN_BOUNDARIES, "open_boundary",
              f"one of {list(OPEN_BOUNDARIES)}")
+        need(self.fixed_hold in FIXED_HOLDS, "fixed_hold", f"one of {list(FIXED_HOLDS)}")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -178,9 +184,17 @@ class Simulation:
         self._projectors = Projectors(False, False)
 
     # -- kernels on the live arrays
+    def _zeroed(self) -> np.ndarray:
+        """Nodes whose net force is zeroed: the fixed ones, unless the pass holds fixed
+        nodes along the boundary only (then their projectors do it)."""
+        m = self.mesh
+        if self._projectors.hold_along:
+            return np.zeros(m.n_vertices, bool)
+        return m.fixed
+
     def _dt(self, safety: float) -> float:
         m = self.mesh
-        return relax.stable_dt(m.faces, m.W, m.fixed, m.n_vertices, safety)
+        return relax.stable_dt(m.faces, m.W, self._zeroed(), m.n_vertices, safety)
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
         m = self.mesh
@@ -188,7 +202,7 @@ class Simulation:
             return
         if self._g.shape[0] < m.n_vertices:
             self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
-        relax.relax_steps(m.faces, m.W, m.stress, m.fixed, m.n_vertices, dt,
+        relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
                           n_steps, m.rate if with_rate else None, self._g, m.displacement,
                           self._projectors.update(m))
         self.n_steps += n_steps
@@ -227,7 +241,8 @@ class Simulation:
         pass_index = self.n_passes
         self.n_passes += 1
         m.update_geometry()
-        self._projectors = Projectors(params.bonded, params.open_boundary == "symmetric")
+        self._projectors = Projectors(params.bonded, params.open_boundary == "symmetric",
+                                      params.fixed_hold == "along")
         if reset_stress:
             m.stress[:] = 0.0
         m.rate[:] = 0.0
@@ -249,7 +264,7 @@ class Simulation:
         with_rate = bool(np.any(m.rate))
         scaled = bool(np.any(m.separation_scale != 1.0))
         dt = self._dt0 = self._dt(params.dt_safety)
-        self._bound0 = relax.gershgorin_bound(m.faces, m.W, m.fixed, m.n_vertices)
+        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
         ratio = 1.0
         if params.reference_edge_length is not None:
             ratio = params.reference_edge_length / m.mean_edge_length
@@ -305,7 +320,7 @@ class Simulation:
             if m.update_geometry():
                 # cracking may stiffen the mesh (clamped slivers): shrink Δt if the
                 # guaranteed bound rose above its value at the start of the pass
-                bound = relax.gershgorin_bound(m.faces, m.W, m.fixed, m.n_vertices)
+                bound = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
                 dt = self._dt0 * min(1.0, self._bound0 / bound) if bound > 0 else self._dt0
             self._relax_for(t_event * max(picked, 1), dt, with_rate)
 

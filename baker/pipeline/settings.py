@@ -30,7 +30,8 @@ class BakeSettings:
     mask_mode : "gaps" (widened cracks with side walls) or "lines" (thin lines, glaze).
     line_width_px : crack line width for ``mask_mode="lines"`` (texels).
     max_gap : widest crack opening, × h (``sim.post.widen_to``).
-    wall_depth : crack depth below the surface, × h.
+    wall_depth : crack depth below the surface where the gap is widest, × h (narrower
+        gaps are shallower in proportion, so grooves close at crack tips).
     curl_lift, curl_falloff, curl_rings : curling of crack rims (Fig. 13); lift 0 = none.
     finish : finish cracks after the simulation (§5).
     ao_strength, ao_radius_px : ambient occlusion darkening from crack depth.

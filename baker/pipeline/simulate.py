@@ -76,14 +76,18 @@ def simulate_on(L: OutputMesh, mesh: LoadedMesh, simplified: bool, settings: Bak
 
 
 def post_process(res: SimResult, settings: BakeSettings, h: float) -> CrackedSurface:
-    """Gap widening to ``max_gap · h`` (Eq. 15), walls ``wall_depth · h`` deep and curling
+    """Gap widening to ``max_gap · h`` (Eq. 15, shaped: :func:`sim.post.shaped_displacement`),
+    walls up to ``wall_depth · h`` deep (in proportion to the local opening) and curling
     (Fig. 13) for ``mask_mode="gaps"``; nothing moves for thin-line cracks."""
     n_edges = res.crack_roots.shape[0]
     if settings.mask_mode != "gaps" or n_edges == 0:
         return CrackedSurface(res.positions, np.zeros(res.positions.shape[0]), None,
                               np.zeros(n_edges))
-    wid = post.widen_to(res, settings.max_gap * h)
-    walls = post.side_walls(res, wid, settings.wall_depth * h)
+    # openings smooth along each crack and tapering at its tips, the outline held; walls
+    # as deep as wall_depth where the gap is widest, shallower with it (closed at tips)
+    wid = post.widen_to(res, settings.max_gap * h, shape=post.GapShape())
+    walls = post.side_walls(res, wid, settings.wall_depth / settings.max_gap,
+                            proportional=True)
     surface, curl_h = wid.positions, np.zeros(res.positions.shape[0])
     if settings.curl_lift > 0:
         c = post.curl(res, wid, settings.curl_lift, settings.curl_falloff, settings.curl_rings)

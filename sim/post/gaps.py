@@ -149,7 +149,7 @@ def widen(result: SimResult, gamma: float) -> Widened:
     return Widened(positions=result.positions + disp, displacement=disp, gamma=g)
 
 
-def widen_to(result: SimResult, max_gap: float) -> Widened:
+def widen_to(result: SimResult, max_gap: float, shape: "GapShape | None" = None) -> Widened:
     """:func:`widen` with γ chosen so that the widest crack opening equals ``max_gap``.
 
     Parameters
@@ -157,6 +157,9 @@ def widen_to(result: SimResult, max_gap: float) -> Widened:
     result : :class:`~sim.mesh.SimResult` with at least one crack edge whose sides move
         apart.
     max_gap : float > 0 — the largest opening (:func:`crack_openings`) wanted, mesh units.
+    shape : :class:`GapShape` or None — widen by :func:`shaped_displacement` (openings
+        smooth along each crack, tapering to zero at its tips, open boundaries held)
+        instead of the raw on-surface displacement of Eq. 15 (None, the paper).
 
     Returns
     -------
@@ -176,7 +179,7 @@ def widen_to(result: SimResult, max_gap: float) -> Widened:
         raise ValueError(f"max_gap: expected a finite width > 0 (mesh units), got {max_gap!r}")
     if result.crack_roots.shape[0] == 0:
         raise ValueError("result: expected at least one crack edge to widen, got none")
-    t = surface_displacement(result)
+    t = surface_displacement(result) if shape is None else shaped_displacement(result, shape)
     sa, sb = result.crack_side_a, result.crack_side_b
     d0 = result.positions[sa].mean(axis=1) - result.positions[sb].mean(axis=1)
     d1 = t[sa].mean(axis=1) - t[sb].mean(axis=1)
@@ -193,5 +196,205 @@ def widen_to(result: SimResult, max_gap: float) -> Widened:
     a, b, c = a[ok], b[ok], c[ok]
     root = np.sqrt(b * b - 4.0 * a * c)  # > |b| because c < 0
     # positive root of a γ² + b γ + c, in the cancellation-free form for each sign of b
-    gam = np.where(b >= 0, -2.0 * c / (b + root), (root - b) / (2.0 * a))
-    return widen(result, float(gam.min()))
+    gam = float(np.where(b >= 0, -2.0 * c / (b + root), (root - b) / (2.0 * a)).min())
+    if shape is None:
+        return widen(result, gam)
+    return Widened(positions=result.positions + gam * t, displacement=gam * t, gamma=gam)
+
+
+@dataclass(frozen=True)
+class GapShape:
+    """How :func:`shaped_displacement` shapes the gaps (lengths in crack edges).
+
+    Attributes
+    ----------
+    smooth_edges : float ≥ 0 — the opening is smoothed along the crack graph over about
+        this many edges (std of the smoothing kernel), so a crack keeps its width where a
+        later, narrower part continues it (Eq. 15 sums the displacement over each part's
+        own lifetime, so the parts would differ).
+    taper_edges : float > 0 — from a tip the opening rises as √(s / ℓ) over ``ℓ`` = this
+        many mean crack edges (the opening profile near a crack tip in linear elastic
+        fracture), and is 0 at the tip.
+    spread_rings : int ≥ 0 — the change at each crack side fades over this many rings of
+        vertices on that side (linearly), so the faces beside a crack are not sheared.
+    hold_boundary : bool — vertices on an open (non-crack) boundary do not move across
+        it: the widened surface keeps the outline of the mesh, so it still covers its UV
+        charts, and a crack that reaches the boundary opens along it.
+    """
+
+    smooth_edges: float = 4.0
+    taper_edges: float = 4.0
+    spread_rings: int = 3
+    hold_boundary: bool = True
+
+    def __post_init__(self):
+        if not (math.isfinite(self.smooth_edges) and self.smooth_edges >= 0):
+            raise ValueError(f"GapShape.smooth_edges: expected ≥ 0 edges, got {self.smooth_edges!r}")
+        if not (math.isfinite(self.taper_edges) and self.taper_edges > 0):
+            raise ValueError(f"GapShape.taper_edges: expected > 0 edges, got {self.taper_edges!r}")
+        if int(self.spread_rings) != self.spread_rings or self.spread_rings < 0:
+            raise ValueError(f"GapShape.spread_rings: expected an integer ≥ 0, got "
+                             f"{self.spread_rings!r}")
+
+
+def open_boundary_hold(result: SimResult, vectors: np.ndarray) -> np.ndarray:
+    """``vectors`` (N, 3) with the component across the mesh's open boundary removed.
+
+    An open boundary edge is an edge of one face that is not a crack edge.  Each gives
+    its two vertices its in-surface conormal ``(p_w − p_u) × n_f``; the directions where
+    ``Σ c cᵀ`` exceeds ½ are removed (one on a straight boundary, both at a corner), as
+    :mod:`sim.constraints` does during relaxation.
+    """
+    F = result.faces
+    N = result.positions.shape[0]
+    u, w = F.ravel(), np.roll(F, -1, axis=1).ravel()
+    key = np.minimum(u, w) * N + np.maximum(u, w)
+    uniq, counts = np.unique(key, return_counts=True)
+    once = np.isin(key, uniq[counts == 1])
+    roots = result.vertex_root
+    rk = lambda a, b: np.minimum(a, b) * N + np.maximum(a, b)  # noqa: E731
+    crack = np.isin(rk(roots[u], roots[w]), rk(result.crack_roots[:, 0], result.crack_roots[:, 1]))
+    sel = np.nonzero(once & ~crack)[0]
+    out = np.array(vectors, dtype=np.float64, copy=True)
+    if sel.size == 0:
+        return out
+    P = result.positions
+    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    c = np.cross(P[w[sel]] - P[u[sel]], fn[sel // 3])
+    c /= np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-300)
+    S = np.zeros((N, 3, 3))
+    cc = np.einsum("ki,kj->kij", c, c)
+    np.add.at(S, u[sel], cc)
+    np.add.at(S, w[sel], cc)
+    vs = np.unique(np.concatenate([u[sel], w[sel]]))
+    lam, U = np.linalg.eigh(S[vs])
+    for k in range(3):
+        held = lam[:, k] > 0.5
+        d = U[held, :, k]
+        x = out[vs[held]]
+        out[vs[held]] = x - np.einsum("ij,ij->i", x, d)[:, None] * d
+    return out
+
+
+def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.ndarray:
+    """(N, 3) on-surface displacement whose crack openings are smooth and tapered.
+
+    The paper widens by the accumulated displacement itself (Eq. 15); its openings jump
+    where a crack grew in stages and stay open up to the tip.  Here:
+
+    1. the raw opening of each crack edge (:func:`crack_openings` of
+       :func:`surface_displacement`) is averaged onto its root vertices and smoothed
+       along the crack graph (``smooth_edges``);
+    2. it is tapered to zero at crack tips (``taper_edges``, √ profile); crack ends on a
+       mesh boundary are not tips;
+    3. every side copy of a crack vertex moves by the mean displacement of its copies
+       plus half the opening, into its own wedge of faces (the area-weighted direction
+       from the vertex to its faces' centroids, in the tangent plane), so the two sides
+       of a crack part by exactly the shaped opening;
+    4. the change is spread onto the vertices beside the crack over ``spread_rings``
+       rings (not across cracks), and open-boundary vertices are held across the
+       boundary (``hold_boundary``, :func:`open_boundary_hold`).
+
+    Units are those of ``result.displacement`` (Eq. 15 with γ = 1).
+    """
+    require_result(result)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    t = surface_displacement(result)
+    if shape.hold_boundary:
+        t = open_boundary_hold(result, t)
+    E = result.crack_roots.shape[0]
+    if E == 0:
+        return t
+    P = result.positions
+    N = P.shape[0]
+    roots = result.crack_roots
+    sa, sb = result.crack_side_a, result.crack_side_b
+    ok = (sa >= 0).all(axis=1) & (sb >= 0).all(axis=1)
+    open_e = np.zeros(E)
+    open_e[ok] = np.linalg.norm(t[sa[ok]].mean(axis=1) - t[sb[ok]].mean(axis=1), axis=1)
+    # 1. per root vertex, smoothed along the crack graph
+    R, inv = np.unique(roots, return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    nR = R.size
+    w = np.bincount(inv.ravel(), np.repeat(open_e, 2), nR) / np.bincount(inv.ravel(), None, nR)
+    seg = np.linalg.norm(P[roots[:, 1]] - P[roots[:, 0]], axis=1)
+    A = coo_matrix((np.concatenate([seg, seg]), (np.concatenate([inv[:, 0], inv[:, 1]]),
+                                                  np.concatenate([inv[:, 1], inv[:, 0]]))),
+                   shape=(nR, nR)).tocsr()
+    adj = A.copy()
+    adj.data[:] = 1.0
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    for _ in range(int(math.ceil(2.0 * shape.smooth_edges ** 2))):  # kernel std ≈ √(n/2)
+        w = 0.5 * w + 0.5 * (adj @ w) / deg
+    # 2. taper to zero at tips: crack-graph degree 1, not on a mesh boundary
+    from ..mesh import FIXED, FREE
+
+    on_bnd = np.zeros(N, bool)
+    on_bnd[result.vertex_root[(result.vertex_flags & (FREE | FIXED)) != 0]] = True
+    tips = np.nonzero((deg == 1) & ~on_bnd[R])[0]
+    if tips.size:
+        s = dijkstra(A, directed=False, indices=tips, min_only=True)
+        w = w * np.sqrt(np.minimum(1.0, s / (shape.taper_edges * seg.mean())))
+    # 3. each side copy moves half the opening into its own wedge
+    root_of = np.full(N, -1, np.int64)
+    root_of[R] = np.arange(nR)
+    idx = root_of[result.vertex_root]
+    copies = np.nonzero(idx >= 0)[0]
+    F = result.faces
+    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    area = 0.5 * np.linalg.norm(fn, axis=1)
+    cen = P[F].mean(axis=1)
+    into = np.zeros((N, 3))
+    for k in range(3):
+        np.add.at(into, F[:, k], area[:, None] * (cen - P[F[:, k]]))
+    nrm = vertex_normals(P, F, result.vertex_root)
+    # along a crack (root of crack degree 1 or 2) the sides part perpendicular to it;
+    # at junctions each copy moves into its own wedge
+    d = P[roots[:, 1]] - P[roots[:, 0]]
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    T = np.zeros((nR, 3, 3))  # the crack line at a root: main axis of its edges' directions
+    dd = np.einsum("ki,kj->kij", d, d)
+    np.add.at(T, inv[:, 0], dd)
+    np.add.at(T, inv[:, 1], dd)
+    tan = np.linalg.eigh(T)[1][:, :, 2]
+    across = np.cross(nrm[copies], tan[idx[copies]])
+    side = np.sign(np.einsum("ij,ij->i", across, into[copies]))
+    line = (deg[idx[copies]] <= 2) & (np.linalg.norm(across, axis=1) > 1e-12) & (side != 0)
+    into[copies[line]] = side[line, None] * across[line]
+    into -= np.einsum("ij,ij->i", into, nrm)[:, None] * nrm
+    if shape.hold_boundary:
+        into = open_boundary_hold(result, into)
+    into /= np.maximum(np.linalg.norm(into, axis=1, keepdims=True), 1e-300)
+    mean = np.zeros((nR, 3))
+    np.add.at(mean, idx[copies], t[copies])
+    mean /= np.bincount(idx[copies], None, nR)[:, None]
+    target = mean[idx[copies]] + 0.5 * w[idx[copies], None] * into[copies]
+    delta = np.zeros((N, 3))
+    delta[copies] = target - t[copies]
+    # 4. fade the change over the rings beside the crack (cracks separate the sides)
+    if shape.spread_rings:
+        e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+        src, dst = np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])
+        ring = np.full(N, -1, np.int64)
+        ring[copies] = 0
+        for k in range(1, shape.spread_rings + 1):
+            sel = (ring[src] == k - 1) & (ring[dst] < 0)
+            if not np.any(sel):
+                break
+            acc = np.zeros((N, 3))
+            cnt = np.zeros(N)
+            np.add.at(acc, dst[sel], delta[src[sel]])
+            np.add.at(cnt, dst[sel], 1.0)
+            new = np.nonzero(cnt > 0)[0]
+            fade = 1.0 - k / (shape.spread_rings + 1.0)
+            # ring k keeps the mean change of its ring k−1 neighbours, scaled so that
+            # ring k has fade × the crack's change
+            prev = 1.0 - (k - 1) / (shape.spread_rings + 1.0)
+            delta[new] = acc[new] / cnt[new, None] * (fade / prev)
+            ring[new] = k
+    out = t + delta
+    if shape.hold_boundary:
+        out = open_boundary_hold(result, out)
+    return out

@@ -13,14 +13,15 @@ from sim.isomesh import isotropic_mesh
 from sim.post import vertex_normals
 
 
-def relaxed(mesh: CrackMesh, proj, steps=20):
+def relaxed(mesh: CrackMesh, proj, steps=20, zeroed=None):
     """Uniform tension 1, ``steps`` relaxation steps; returns (stress, displacement)."""
+    fixed = mesh.fixed if zeroed is None else zeroed
     mesh.stress[:] = 0.0
     mesh.stress[:, :2] = 1.0
     g = np.zeros((mesh.n_vertices, 3))
     disp = np.zeros((mesh.n_vertices, 3))
-    dt = relax.stable_dt(mesh.faces, mesh.W, mesh.fixed, mesh.n_vertices)
-    relax.relax_steps(mesh.faces, mesh.W, mesh.stress, mesh.fixed, mesh.n_vertices, dt, steps,
+    dt = relax.stable_dt(mesh.faces, mesh.W, fixed, mesh.n_vertices)
+    relax.relax_steps(mesh.faces, mesh.W, mesh.stress, fixed, mesh.n_vertices, dt, steps,
                       None, g, disp, proj)
     return mesh.stress.copy(), disp
 
@@ -94,3 +95,22 @@ def test_projectors_follow_the_cracks():
 def test_open_boundary_must_be_known():
     with pytest.raises(ValueError, match="open_boundary"):
         SimParams(open_boundary="periodic")
+
+
+def test_fixed_base_held_along_moves_only_across_it():
+    """fixed_hold = "along": a fixed base node may move across the base (up the wall)
+    but not along it — the base keeps the length of the layer's edge."""
+    pos, faces = primitives.isotropic_cylinder(0.08)
+    base = np.isclose(pos[:, 2], 0.0)
+    mesh = CrackMesh(pos, faces, fixed=base)
+    sim = Simulation(mesh, 1)
+    sim.run(SimParams(bonded=True, fixed_hold="along", max_events=0),
+            [UniformShrinkage(1.0)])
+    proj = sim._projectors.update(mesh)
+    _, disp = relaxed(mesh, proj, zeroed=sim._zeroed())
+    hoop = np.column_stack([-pos[:, 1], pos[:, 0], np.zeros(len(pos))]) / 0.3
+    assert np.abs(np.einsum("ij,ij->i", disp[base], hoop[base])).max() < 1e-12
+    assert np.abs(disp[base, 2]).min() > 1e-6  # the free direction: up the wall
+    assert not sim._zeroed().any()  # fixed nodes are held by their projectors instead
+    sim.run(SimParams(max_events=0), [UniformShrinkage(1.0)])
+    assert sim._zeroed()[base].all()  # the paper's fixed nodes (fixed_hold = "all")

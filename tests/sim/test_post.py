@@ -461,3 +461,82 @@ def test_parameters_are_validated(mud, wide):
     for call, name in bad:
         with pytest.raises(ValueError, match=name):
             call()
+
+
+# ---------------------------------------------------------------- shaped gaps
+def _tips_and_far_pairs(res, h):
+    """Crack-graph tips (degree 1, not on a boundary) and the pairs of consecutive edges of
+    a chain that lie more than five edge lengths from every tip."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from sim import network as nw
+
+    pts, e = nw.crack_graph(res)
+    deg = nw.degrees_of(e, pts.shape[0])
+    bnd = np.zeros(res.positions.shape[0], bool)
+    bnd[res.vertex_root[(res.vertex_flags & 3) != 0]] = True  # FREE | FIXED
+    tips = np.nonzero((deg == 1) & ~bnd[np.unique(res.crack_roots)])[0]
+    L = np.linalg.norm(pts[e[:, 1]] - pts[e[:, 0]], axis=1)
+    A = coo_matrix((np.r_[L, L], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                   shape=(pts.shape[0],) * 2).tocsr()
+    s = dijkstra(A, directed=False, indices=tips, min_only=True)
+    far = (s[e] > 5 * h).all(axis=1)
+    pairs = [(a, b) for _, es in nw.chains(e) for a, b in zip(es[:-1], es[1:]) if far[a] and far[b]]
+    return np.nonzero(np.isin(e, tips).any(axis=1))[0], np.array(pairs)
+
+
+@pytest.fixture(scope="module")
+def shaped(mud, h):
+    return post.widen_to(mud, 0.5 * h, shape=post.GapShape())
+
+
+def test_shaped_gaps_hit_the_requested_width(mud, h, shaped):
+    op = post.crack_openings(mud, shaped.positions)
+    assert math.isclose(op.max(), 0.5 * h, rel_tol=1e-9)
+
+
+def test_shaped_gaps_taper_at_tips_and_vary_smoothly_along_cracks(mud, h, shaped, wide):
+    """Tips close gradually (√ profile over four edges), and away from tips consecutive
+    edges of a crack open alike — more so than with the paper's raw widening (Eq. 15
+    sums each part's own displacement history, so a crack that grew late is narrow)."""
+    tip_edges, pairs = _tips_and_far_pairs(mud, h)
+    assert tip_edges.size > 5 and pairs.shape[0] > 50
+    op = post.crack_openings(mud, shaped.positions) / (0.5 * h)
+    raw = post.crack_openings(mud, wide.positions) / (0.5 * h)
+    assert op[tip_edges].max() < 0.3 and op[tip_edges].max() < raw[tip_edges].max()
+    jump, jump_raw = (np.abs(x[pairs[:, 0]] - x[pairs[:, 1]]) for x in (op, raw))
+    assert jump.mean() < 0.8 * jump_raw.mean() and np.percentile(jump, 95) < 0.16
+
+
+def test_shaped_gaps_keep_the_outline(mud, shaped):
+    """Open-boundary vertices do not move across the boundary (the widened surface still
+    covers its UV chart); cracks that reach it open along it."""
+    b = (mud.vertex_flags & 1) != 0  # FREE
+    x, y = mud.positions[:, 0], mud.positions[:, 1]
+    d = shaped.displacement
+    on_x = b & np.isclose(np.abs(x), 0.5) & ~np.isclose(np.abs(y), 0.5)
+    on_y = b & np.isclose(np.abs(y), 0.5) & ~np.isclose(np.abs(x), 0.5)
+    assert np.abs(d[on_x, 0]).max() < 1e-12 and np.abs(d[on_y, 1]).max() < 1e-12
+    ends = on_x & ((mud.vertex_flags & 4) != 0)  # crack ends on the boundary open along it
+    assert ends.any() and np.abs(d[ends, 1]).max() > 0
+
+
+def test_proportional_walls_close_at_tips(mud, h, shaped):
+    """Walls as deep as their gap is wide: at a tip the groove closes (depth → 0)."""
+    w = post.side_walls(mud, shaped, 3.0, proportional=True)
+    bottom = w.source_vertex < 0
+    op = post.crack_openings(mud, shaped.positions)
+    assert math.isclose(w.depth[bottom].max(), 3.0 * op.max(), rel_tol=0.05) or \
+        w.depth[bottom].max() <= 3.0 * op.max() + 1e-12
+    tip_roots = set(np.asarray(mud.tips).tolist())
+    tip_bottoms = np.isin(w.vertex_root, list(tip_roots)) & bottom
+    if tip_bottoms.any():
+        assert w.depth[tip_bottoms].max() < 0.5 * w.depth[bottom].max()
+
+
+def test_gap_shape_is_validated():
+    with pytest.raises(ValueError, match="taper_edges"):
+        post.GapShape(taper_edges=0.0)
+    with pytest.raises(ValueError, match="spread_rings"):
+        post.GapShape(spread_rings=-1)
