@@ -172,3 +172,109 @@ def test_image_weights_put_cracks_where_the_image_is_dark():
     assert L[x < -0.05].sum() > 10 * max(L[x > 0.05].sum(), 1e-9)
     assert L[x < -0.05].sum() > 1.0
     validate(mesh)
+
+
+# ------------------------------------------------------------------ issue 11: realism
+from sim import CurvatureBias, Simulation, network  # noqa: E402
+
+
+def pooled_moments(results, angle_of=None) -> dict[int, float]:
+    """m2, m4, m6 (sim.network) over every crack segment of several runs; ``angle_of``
+    (points, edges, directions) → angles, default the angle in the xy plane."""
+    ang, Ls = [], []
+    for r in results:
+        pts, e = network.crack_graph(r)
+        d, L = network.segments(pts, e)
+        ang.append(network.planar_angles(d) if angle_of is None else angle_of(pts, e, d))
+        Ls.append(L)
+    return network.orientation_moments(np.concatenate(ang), np.concatenate(Ls))
+
+
+def disk(kind: str, triangles: int):
+    """A unit-diameter disk meshed isotropically (sim.isomesh over a 24-triangle fan) or
+    cut from a regular grid (primitives.plane without jitter)."""
+    from sim.isomesh import isotropic_mesh
+
+    if kind == "grid":
+        pos, faces = primitives.plane(int(round(np.sqrt(triangles / 1.57))), jitter=0.0)
+        c = pos[faces].mean(axis=1)
+        used, faces = np.unique(faces[np.hypot(c[:, 0], c[:, 1]) < 0.5], return_inverse=True)
+        return pos[used], faces.reshape(-1, 3)
+    k = 24
+    t = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    P = np.vstack([[0, 0, 0], np.c_[0.5 * np.cos(t), 0.5 * np.sin(t), np.zeros(k)]])
+    F = np.array([[0, 1 + i, 1 + (i + 1) % k] for i in range(k)])
+    area = 0.5 * k * 0.25 * np.sin(2 * np.pi / k)
+    S = isotropic_mesh(P, F, np.sqrt(4 * area / (np.sqrt(3) * triangles)))
+    return S.positions, S.faces
+
+
+def test_no_mesh_imprint_in_the_crack_orientations():
+    """Issue 11, part 1: uniform shrinkage has no preferred direction, so neither may its
+    cracks.  On a disk (its boundary prefers no direction either) ten seeds of the
+    isotropic simulation mesh give m2, m4, m6 ≤ 0.06, where a grid shows its 0°/90°
+    edges (the measure sees an imprint).  The paper-scale figure on the mud tile, three
+    seeds through the baker: tools/claims.py."""
+    runs = {}
+    for kind in ("iso", "grid"):
+        pos, faces = disk(kind, 4000)
+        runs[kind] = [simulate(CrackMesh(pos, faces), SimParams(),
+                               [UniformShrinkage(1.0, jitter=0.05)], seed=s) for s in range(1, 11)]
+    iso, grid = pooled_moments(runs["iso"]), pooled_moments(runs["grid"])
+    assert max(iso.values()) <= 0.06, iso
+    assert grid[4] > 0.12 and grid[4] > 2 * iso[4], grid
+
+
+def _cup(edge=0.025):
+    pos, faces = primitives.isotropic_cylinder(edge)
+    return pos, faces, np.isclose(pos[:, 2], 0.0)
+
+
+def _axis_angle(pts, e, d):
+    mid = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]])
+    return network.planar_angles(d, np.array([0.0, 0.0, 1.0]), mid * [1, 1, 0])
+
+
+def test_bonded_glaze_meets_its_fixed_base_at_right_angles_without_hoops():
+    """Issue 11, part 2 (Fig. 5, §4.1): a glaze bonded to its cup, the paper's initial
+    shrinkage plus tension, fixed at the base: ≥ 70 % of the crack length within 5 % of
+    the height above the base lies within 20° of the base's normal, and the network has
+    no hoops (m2 of the segments' angle to the axis ≤ 0.1)."""
+    pos, faces, base = _cup()
+    params = SimParams(toughness=0.95, alpha=0.85, residual_constant=0.25, max_events=1100,
+                       bonded=True, fixed_hold="along", open_boundary="symmetric")
+    res = [simulate(CrackMesh(pos, faces, fixed=base), params,
+                    [UniformShrinkage(1.0, rate=0.5, jitter=0.05)], seed=s) for s in (1, 2, 3)]
+    near = within = 0.0
+    for r in res:
+        pts, e = network.crack_graph(r)
+        d, L = network.segments(pts, e)
+        low = 0.5 * (pts[e[:, 0], 2] + pts[e[:, 1], 2]) < 0.05
+        near += L[low].sum()
+        within += L[low & (network.line_angle_deg(d, np.array([0, 0, 1.0])) <= 20)].sum()
+    assert within / near >= 0.7
+    assert pooled_moments(res, _axis_angle)[2] <= 0.1
+
+
+def test_curvature_bias_follows_the_minimum_curvature_direction_everywhere():
+    """Issue 11, part 3 (Fig. 2): on a tube, uniform tension plus the curvature bias puts
+    ≥ 60 % of the crack length within 20° of the axis (an equal isotropic stress: about
+    30 %), with cracks in every fifth of the height."""
+    pos, faces, _ = _cup()
+    share = {}
+    for bias in (True, False):
+        fields = ([UniformShrinkage(0.8, jitter=0.05), CurvatureBias(0.3)] if bias
+                  else [UniformShrinkage(1.8, jitter=0.05)])
+        num = den = 0.0
+        for s in (1, 2, 3):
+            r = simulate(CrackMesh(pos, faces), SimParams(toughness=1.2), fields, seed=s)
+            pts, e = network.crack_graph(r)
+            d, L = network.segments(pts, e)
+            num += L[network.line_angle_deg(d, np.array([0, 0, 1.0])) <= 20].sum()
+            den += L.sum()
+            if bias:
+                z = 0.5 * (pts[e[:, 0], 2] + pts[e[:, 1], 2])
+                fifths = np.histogram(z, bins=5, range=(0, 1), weights=L)[0]
+                assert fifths.min() > 0.1 * L.sum()
+        share[bias] = num / den
+    assert share[True] >= 0.6 and share[False] < 0.4
