@@ -290,3 +290,43 @@ def length_share_within(directions: np.ndarray, lengths: np.ndarray, reference: 
 def degrees_of(edges: np.ndarray, n_points: int) -> np.ndarray:
     """(P,) number of crack edges at each point."""
     return np.bincount(np.asarray(edges, np.int64).ravel(), minlength=n_points)
+
+
+def concat_graphs(graphs) -> tuple[np.ndarray, np.ndarray]:
+    """One graph from several (``[(points, edges), …]``, e.g. runs with different seeds):
+    points stacked, edges offset; chains, moments and shares then pool over the runs."""
+    pts, eds, off = [], [], 0
+    for p, e in graphs:
+        p = np.asarray(p, np.float64)
+        pts.append(p)
+        eds.append(np.asarray(e, np.int64).reshape(-1, 2) + off)
+        off += p.shape[0]
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 2), np.int64)
+    return np.concatenate(pts), np.concatenate(eds)
+
+
+def angles_to_axis(points: np.ndarray, edges: np.ndarray, axis, center=(0.0, 0.0, 0.0)
+                   ) -> np.ndarray:
+    """(E,) signed angle (radians) of each segment from ``axis``, measured in the surface
+    of a body of revolution about that axis (the surface normal taken radial from the
+    axis through ``center``): 0 along the axis, ±π/2 around it (a hoop)."""
+    a = np.asarray(axis, np.float64)
+    a = a / np.linalg.norm(a)
+    d, _ = segments(points, edges)
+    mid = 0.5 * (points[edges[:, 0]] + points[edges[:, 1]]) - np.asarray(center, np.float64)
+    radial = mid - np.outer(mid @ a, a)
+    return planar_angles(d, a, radial)
+
+
+def closed_end_share(edges: np.ndarray, n_points: int, on_boundary: np.ndarray) -> float:
+    """Share of crack ends that end on another crack or on a boundary: of the points where
+    a crack stops (degree 1, or any point on a boundary), those on a boundary — a crack
+    that ends on another crack makes a junction (degree ≥ 3), not an end.  NaN without
+    ends; 1.0 for a finished network (§5)."""
+    deg = degrees_of(edges, n_points)
+    ends = deg == 1
+    n = int(ends.sum())
+    if n == 0:
+        return float("nan")
+    return float((ends & np.asarray(on_boundary, bool)).sum() / n)

@@ -144,3 +144,33 @@ def test_crack_graph_of_a_simulation_uses_one_point_per_root():
     assert edges.shape == res.crack_roots.shape and edges.shape[0] > 0
     np.testing.assert_array_equal(pts[edges], res.positions[res.crack_roots])
     assert pts.shape[0] == np.unique(res.crack_roots).size
+
+
+def test_concat_graphs_pools_runs():
+    pts, edges = grid_graph(3)
+    P, E = nw.concat_graphs([(pts, edges), (pts + 10, edges)])
+    assert P.shape[0] == 2 * pts.shape[0] and E.shape[0] == 2 * edges.shape[0]
+    assert E[edges.shape[0]:].min() == pts.shape[0]
+    d, L = nw.segments(P, E)
+    assert np.isclose(L.sum(), 2 * nw.segments(pts, edges)[1].sum())
+
+
+def test_angles_to_axis_on_a_cylinder():
+    """A vertical segment is at 0 from the axis, a hoop segment at ±90°, a 30° helix at 30°."""
+    r, th = 0.3, 0.4
+    p = lambda t, z: np.array([r * np.cos(t), r * np.sin(t), z])  # noqa: E731
+    dt = 1e-4
+    pts = np.array([p(th, 0), p(th, 0.1), p(th, 0.5), p(th + dt, 0.5),
+                    p(th, 0.8), p(th + dt, 0.8 + r * dt / np.tan(np.radians(30)))])
+    edges = np.array([[0, 1], [2, 3], [4, 5]])
+    ang = np.degrees(np.abs(nw.angles_to_axis(pts, edges, (0, 0, 1))))
+    np.testing.assert_allclose(ang, [0, 90, 30], atol=1e-3)
+
+
+def test_closed_end_share_counts_dangling_tips():
+    #  0 — 1 — 2   and a branch 1 — 3; points 0 and 2 on the boundary, 3 a dangling tip
+    edges = np.array([[0, 1], [1, 2], [1, 3]])
+    on_b = np.array([True, False, True, False])
+    assert nw.closed_end_share(edges, 4, on_b) == 2 / 3
+    on_b[3] = True
+    assert nw.closed_end_share(edges, 4, on_b) == 1.0
