@@ -5,6 +5,9 @@
 
 Figures (best of ``--repeat`` runs, after JIT warm-up):
 
+* ``isomesh_quad_20k_ms``, ``isomesh_sphere_20k_ms`` — the isotropic simulation mesh
+  (:mod:`sim.isomesh`) of ~20,000 triangles over a two-triangle square and over a
+  5,120-triangle icosphere;
 * ``relax_ms_per_step_75k`` — one relaxation step (Eqs. 4–9) on a 75,272-triangle plane;
 * ``separation_ms_75k`` — one separation-tensor pass (Eq. 3) on the same mesh;
 * ``mud_19602_sim_s`` — uniform shrinkage on the paper's Fig. 11 mesh size (19,602
@@ -69,6 +72,23 @@ def kernels(cells: int, repeat: int) -> dict[str, float]:
     t_sep = best_of(sep, repeat)
     k = f"{m.n_faces // 1000}k"
     return {f"relax_ms_per_step_{k}": 1e3 * t_relax, f"separation_ms_{k}": 1e3 * t_sep}
+
+
+def isomesh(triangles: int, repeat: int) -> dict[str, float]:
+    from sim.isomesh import blue_noise_tile, isotropic_mesh
+
+    blue_noise_tile()  # made once per process
+    quad = (np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0.0]]),
+            np.array([[0, 1, 2], [0, 2, 3]]))
+    sphere = primitives.icosphere(4)
+    out = {}
+    k = f"{triangles // 1000}k"
+    for name, (P, F) in (("quad", quad), ("sphere", sphere)):
+        area = 0.5 * np.linalg.norm(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]),
+                                    axis=1).sum()
+        h = np.sqrt(4 * area / (np.sqrt(3) * triangles))
+        out[f"isomesh_{name}_{k}_ms"] = 1e3 * best_of(lambda: isotropic_mesh(P, F, h), repeat)
+    return out
 
 
 def mud(cells: int, repeat: int) -> dict[str, float]:
@@ -172,7 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-materials", action="store_true", help="skip the per-material runs")
     a = ap.parse_args(argv)
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
-    figures = {**kernels(kcells, a.repeat), **mud(mcells, a.repeat)}
+    figures = {**isomesh(2000 if a.quick else 20000, a.repeat), **kernels(kcells, a.repeat),
+               **mud(mcells, a.repeat)}
     if not a.no_materials:
         materials(8)  # warm-up of every field's and post-process's kernels
         figures.update(materials(8 if a.quick else 1))

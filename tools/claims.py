@@ -31,7 +31,12 @@ simulation mesh S, the passes and the finishing — for seeds 1–3 (pooled) unl
   isotropic stress, ``curvature_bias_min_fifth`` — the least cracked fifth of the height's
   share of the crack length;
 * ``image_stress_letters`` — crack length per unit area inside the letters over outside
-  them, first pass (Fig. 9).
+  them, first pass (Fig. 9);
+* ``tube_m2``/``_m4``/``_m6`` — orientation moments of the segments' angles to the axis
+  for plain uniform shrinkage (1.8, above τ) of a bonded layer on the curvature-bias tube
+  (rims symmetric, no bias), and ``sphere_m2``/``_m4``/``_m6`` the same to the meridians on
+  crackle glass's sphere (below 60° latitude, no finishing): no imprint of the mesh on a
+  curved asset either.
 """
 
 from __future__ import annotations
@@ -209,8 +214,24 @@ def image_stress(run: Runner) -> dict:
     return {"image_stress_letters": float(dens_in / max(dens_out, 1e-9))}
 
 
+def curved(run: Runner) -> dict:
+    out = {}
+    pts, e, _, L = graph(run.runs("curvature-bias", [
+        "fields.0.initial=1.8", "fields.1.scale=0.0", "sim.bonded=true",
+        "sim.open_boundary=symmetric"]))
+    for k, v in nw.orientation_moments(nw.angles_to_axis(pts, e, (0, 0, 1)), L).items():
+        out[f"tube_m{k}"] = v
+    pts, e, _, L = graph(run.runs("crackle-glass", ["bake.finish=false"]))
+    mid = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]])
+    low = np.abs(mid[:, 2]) < np.sin(np.radians(60)) * np.linalg.norm(mid, axis=1)
+    ang = nw.angles_to_axis(pts, e, (0, 0, 1))
+    for k, v in nw.orientation_moments(ang[low], L[low]).items():
+        out[f"sphere_m{k}"] = v
+    return out
+
+
 GROUPS = {"mud": mud, "wood": wood_and_glass, "glaze": glaze, "curvature": curvature,
-          "image": image_stress}
+          "image": image_stress, "curved": curved}
 
 
 def main(argv=None) -> int:
