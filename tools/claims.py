@@ -49,9 +49,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from baker.bake import output_mesh, simulate_on  # noqa: E402
-from baker.load import load_mesh  # noqa: E402
-from baker.presets import apply_overrides, build_asset  # noqa: E402
+from baker.app.builtin_assets import build_asset  # noqa: E402
+from baker.app.presets import apply_overrides  # noqa: E402
+from baker.pipeline.load import load_mesh  # noqa: E402
+from baker.pipeline.output_mesh import output_mesh  # noqa: E402
+from baker.pipeline.simulate import simulate_on  # noqa: E402
 from sim import FIXED, FREE, network as nw  # noqa: E402
 from sim.post import cells  # noqa: E402
 
@@ -72,14 +74,14 @@ class Runner:
         over = list(overrides) + (["bake.sim_triangles=2500", "sim.max_events=400"]
                                   if self.quick else [])
         p = apply_overrides(preset, over)
-        mesh = build_asset(p) if source is None else load_mesh(source)
+        mesh = build_asset(p.asset, p.asset_name) if source is None else load_mesh(source)
         timings: dict[str, float] = {}
-        L, simplified = output_mesh(mesh, p.bake_settings(), timings)
+        L, simplified = output_mesh(mesh, p.bake, timings, [])
         out = []
         for s in (self.seeds if seeds is None else seeds):
-            sim, h = simulate_on(L, mesh, simplified, p.bake_settings(), p.passes(), s,
-                                 timings, p.fixed_selector())
-            out.append((sim.result(), h, L))
+            res, h = simulate_on(L, mesh, simplified, p.bake, p.passes(), s, timings,
+                                 p.fixed_selector())
+            out.append((res, h, L))
         return out
 
 
@@ -192,7 +194,8 @@ def curvature(run: Runner) -> dict:
 
 
 def image_stress(run: Runner) -> dict:
-    from baker.image_weights import read_grayscale, sample_bilinear
+    from baker.formats.images import read_grayscale
+    from baker.pipeline.fields import sample_bilinear
 
     (r, _, L), = run.runs("image-stress", seeds=(1,))
     p = apply_overrides("image-stress", [])

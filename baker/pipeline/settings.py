@@ -30,6 +30,8 @@ class BakeSettings:
     mask_mode : "gaps" (widened cracks with side walls) or "lines" (thin lines, glaze).
     line_width_px : crack line width for ``mask_mode="lines"`` (texels).
     max_gap : widest crack opening, × h (``sim.post.widen_to``).
+    min_gap : narrowest crack opening away from crack tips, × h (0: as the simulation
+        opened it; an artistic floor for faint late cracks, ``sim.post.GapShape``).
     wall_depth : crack depth below the surface where the gap is widest, × h (narrower
         gaps are shallower in proportion, so grooves close at crack tips).
     curl_lift, curl_falloff, curl_rings : curling of crack rims (Fig. 13); lift 0 = none.
@@ -49,6 +51,7 @@ class BakeSettings:
     mask_mode: str = param("gaps", choices=("gaps", "lines"))
     line_width_px: float = param(2.0, gt=0)
     max_gap: float = param(0.6, gt=0)
+    min_gap: float = param(0.0, ge=0)
     wall_depth: float = param(1.5, ge=0)
     curl_lift: float = param(0.0, ge=0)
     curl_falloff: float = param(0.5, ge=0, le=1)
@@ -61,6 +64,9 @@ class BakeSettings:
 
     def __post_init__(self):
         check_params(self)
+        if self.min_gap >= self.max_gap:
+            raise ValueError(f"BakeSettings.min_gap: expected less than max_gap "
+                             f"({self.max_gap!r}), got {self.min_gap!r}")
 
     @property
     def padding(self) -> int:

@@ -85,7 +85,8 @@ def post_process(res: SimResult, settings: BakeSettings, h: float) -> CrackedSur
                               np.zeros(n_edges))
     # openings smooth along each crack and tapering at its tips, the outline held; walls
     # as deep as wall_depth where the gap is widest, shallower with it (closed at tips)
-    wid = post.widen_to(res, settings.max_gap * h, shape=post.GapShape())
+    shape = post.GapShape(min_fraction=settings.min_gap / settings.max_gap)
+    wid = post.widen_to(res, settings.max_gap * h, shape=shape)
     walls = post.side_walls(res, wid, settings.wall_depth / settings.max_gap,
                             proportional=True)
     surface, curl_h = wid.positions, np.zeros(res.positions.shape[0])

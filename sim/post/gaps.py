@@ -220,12 +220,16 @@ class GapShape:
     hold_boundary : bool — vertices on an open (non-crack) boundary do not move across
         it: the widened surface keeps the outline of the mesh, so it still covers its UV
         charts, and a crack that reaches the boundary opens along it.
+    min_fraction : float in [0, 1) — every crack opens at least this fraction of the
+        widest opening (before the taper at its tips): an artistic floor for cracks that
+        formed late or in a lightly relaxed pass (Fig. 9's letters), 0 by default.
     """
 
     smooth_edges: float = 4.0
     taper_edges: float = 4.0
     spread_rings: int = 3
     hold_boundary: bool = True
+    min_fraction: float = 0.0
 
     def __post_init__(self):
         if not (math.isfinite(self.smooth_edges) and self.smooth_edges >= 0):
@@ -235,6 +239,9 @@ class GapShape:
         if int(self.spread_rings) != self.spread_rings or self.spread_rings < 0:
             raise ValueError(f"GapShape.spread_rings: expected an integer ≥ 0, got "
                              f"{self.spread_rings!r}")
+        if not 0.0 <= self.min_fraction < 1.0:
+            raise ValueError(f"GapShape.min_fraction: expected a fraction in [0, 1), got "
+                             f"{self.min_fraction!r}")
 
 
 def open_boundary_hold(result: SimResult, vectors: np.ndarray) -> np.ndarray:
@@ -285,7 +292,7 @@ def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.n
     1. the raw opening of each crack edge (:func:`crack_openings` of
        :func:`surface_displacement`) is averaged onto its root vertices and smoothed
        along the crack graph (``smooth_edges``);
-    2. it is tapered to zero at crack tips (``taper_edges``, √ profile); crack ends on a
+    2. it is raised to ``min_fraction`` of the widest, then tapered to zero at crack tips (``taper_edges``, √ profile); crack ends on a
        mesh boundary are not tips;
     3. every side copy of a crack vertex moves by the mean displacement of its copies
        plus half the opening, into its own wedge of faces (the area-weighted direction
@@ -328,6 +335,7 @@ def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.n
     deg = np.asarray(adj.sum(axis=1)).ravel()
     for _ in range(int(math.ceil(2.0 * shape.smooth_edges ** 2))):  # kernel std ≈ √(n/2)
         w = 0.5 * w + 0.5 * (adj @ w) / deg
+    w = np.maximum(w, shape.min_fraction * w.max())
     # 2. taper to zero at tips: crack-graph degree 1, not on a mesh boundary
     from ..mesh import FIXED, FREE
 

@@ -540,3 +540,12 @@ def test_gap_shape_is_validated():
         post.GapShape(taper_edges=0.0)
     with pytest.raises(ValueError, match="spread_rings"):
         post.GapShape(spread_rings=-1)
+
+
+def test_gap_floor_opens_every_crack_at_least_that_wide(mud, h):
+    """GapShape.min_fraction: away from tips no crack is narrower than the floor."""
+    w = post.widen_to(mud, 0.5 * h, shape=post.GapShape(min_fraction=0.4))
+    op = post.crack_openings(mud, w.positions) / (0.5 * h)
+    tip_edges, pairs = _tips_and_far_pairs(mud, h)
+    far = np.setdiff1d(np.unique(pairs), tip_edges)
+    assert op[far].min() > 0.3 and math.isclose(op.max(), 1.0, rel_tol=1e-9)

@@ -30,7 +30,7 @@ def figures(out: str) -> dict[str, str]:
 
 def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
-        "bench_sim.py", "bench_bake.py", "bench_raster.py", "gallery.py",
+        "bench_sim.py", "bench_bake.py", "bench_raster.py", "claims.py", "gallery.py",
         "make_preset_images.py"}, "a new tool needs a smoke test here"
 
 
@@ -51,6 +51,14 @@ def test_bench_raster_quick():
     assert "renderer" in f and any(k.startswith("raster_") for k in f)
 
 
+def test_claims_quick():
+    f = figures(run("claims.py", "--quick"))
+    for key in ("mud_m4", "mud_null_m4_p90", "tortuosity_ratio", "mud_closed_ends",
+                "wood_grain_within20", "glaze_base_perpendicular20", "glaze_axis_m2",
+                "curvature_bias_axis20", "image_stress_letters", "tube_m4"):
+        assert 0 <= float(f[key]) < 100, key
+
+
 def test_gallery_quick(tmp_path):
     f = figures(run("gallery.py", "--quick", "--out", str(tmp_path), "--size", "32"))
     names = {p.stem for p in tmp_path.glob("*.png")}
@@ -58,7 +66,7 @@ def test_gallery_quick(tmp_path):
                                                                     .glob("*.toml")))
 
 
-def test_make_preset_images_reproduces_the_shipped_image(tmp_path):
+def test_make_preset_images_reproduces_the_shipped_images(tmp_path):
     run("make_preset_images.py", "--out", str(tmp_path))
-    assert (tmp_path / "image-stress.png").read_bytes() == \
-        (REPO / "presets" / "image-stress.png").read_bytes()
+    for name in ("image-stress.png", "image-stress-region.png"):
+        assert (tmp_path / name).read_bytes() == (REPO / "presets" / name).read_bytes()

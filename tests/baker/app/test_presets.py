@@ -86,14 +86,16 @@ def test_two_passes(tmp_path):
 def test_build_asset_kinds(tmp_path):
     for kind in ASSET_KINDS:
         f = tmp_path / f"{kind}.toml"
-        f.write_text(f'[asset]\nkind = "{kind}"\ncells = 10\naround = 12\nup = 6\nsubdivisions = 2\n')
+        f.write_text(f'[asset]\nkind = "{kind}"\nedge = 0.05\nsubdivisions = 2\n')
         q = load_preset(f)
         m = build_asset(q.asset, q.asset_name)
-        assert m.faces.shape[0] > 20 and np.isfinite(m.positions).all()
+        assert m.faces.shape[0] >= 2 and np.isfinite(m.positions).all()
         if kind == "bump":
             assert m.positions[:, 2].max() > 0.2
         if kind == "log":
             assert np.hypot(m.positions[:, 0], m.positions[:, 1]).max() < 0.6
+        if kind in ("cylinder", "cup", "bump"):  # curved: finer than a simulation mesh
+            assert m.faces.shape[0] > 500
 
 
 def test_extends_merges_recursively(tmp_path):

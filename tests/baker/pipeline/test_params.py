@@ -48,3 +48,5 @@ def test_declared_values_are_accepted():
     assert s.padding == 0 and BakeSettings(resolution=2048).padding == 16
     with pytest.raises(ValueError, match="BakeSettings.supersample: expected one of 1, 2, 4"):
         BakeSettings(supersample=3)
+    with pytest.raises(ValueError, match="BakeSettings.min_gap: expected less than max_gap"):
+        BakeSettings(max_gap=0.5, min_gap=0.5)
