@@ -95,8 +95,8 @@ def gather(result: BakeResult, *, profile: Profile | str = "khronos",
 
 def time_lapse(result: BakeResult, profile: Profile, mask: np.ndarray, n: int
                ) -> tuple[Texture, ...]:
-    """``n`` crack-mask frames (Fig. 14): frame k keeps the texels whose nearest crack
-    (the crack-age map) was born by the k-th of ``n`` times evenly spaced in simulated
+    """``n`` crack-mask frames (Fig. 14): frame k keeps the crack texels whose crack (the
+    crack-age map) was born by the k-th of ``n`` times evenly spaced in simulated
     time, replayed from the crack record (:func:`sim.frames`); the last frame is the
     crack mask."""
     if n <= 0:

@@ -17,10 +17,11 @@ What is drawn, in L's UV space:
 Per-corner attributes: crack mask (0 surface, 1 wall), depth (0 … wall depth), the
 tangent-space normal (the world normal of the cracked geometry expressed in L's tangent
 frame, renormalised per texel after interpolation), curl height, the detail height of S
-over L (non-zero when S was lifted onto the input surface), crack age (normalised birth
-time of the crack edge for walls, of the nearest crack for the surface) and a per-cell
-value in [0, 1); the channels are :data:`baker.pipeline.maps.CHANNELS`.  Thin-line cracks
-(glaze) are drawn as lines of a texel width instead (:func:`line_mask`).
+over L (non-zero when S was lifted onto the input surface), crack age (the normalised
+birth time of each wall's own crack edge, 0 on the surface: :func:`crack_ages`) and a
+per-cell value in [0, 1); the channels are :data:`baker.pipeline.maps.CHANNELS`.
+Thin-line cracks (glaze) are drawn as lines of a texel width instead (:func:`crack_lines`),
+carrying their edges' ages.
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sim import SimResult, post
 from sim.post import vertex_normals
@@ -103,22 +103,13 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     detail = np.einsum("mkd,mkd->mk", P0[faces] - pL, Nn)
     n_world = vertex_normals(surface_positions, faces)[faces]  # (M, 3, 3); cracks stay sharp
 
-    # crack age: nearest crack edge's birth (walls: their own edge's)
-    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
-    age_norm = (res.crack_time / t_max) if t_max > 0 else np.zeros_like(res.crack_time)
-    if res.crack_roots.shape[0]:
-        mids = P0[res.crack_roots].mean(axis=1)
-        _, near = cKDTree(mids).query(P0)
-        v_age = age_norm[near]
-    else:
-        v_age = np.ones(P0.shape[0])
+    age_norm = crack_ages(res)  # walls carry their own edge's; the surface 0
     cells = cell_values(post.cells(res))
 
     attr = np.zeros((M, 3, N_CHANNELS), np.float32)
     attr[:, :, CH_NX:CH_NZ + 1] = _tangent_space(n_world, Tn, Bn, Nn, normal_sign)
     attr[:, :, CH_CURL] = curl_height[faces]
     attr[:, :, CH_DETAIL] = detail
-    attr[:, :, CH_AGE] = v_age[faces]
     attr[:, :, CH_CELL] = cells[:, None]
     uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
     if walls is not None and walls.faces.shape[0]:
@@ -185,24 +176,40 @@ def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign):
     return wuv.reshape(-1, 2), wat.reshape(-1, N_CHANNELS)
 
 
-def line_mask(L: OutputMesh, res: SimResult, settings: BakeSettings) -> np.ndarray:
-    """(R, R) float32 coverage of thin anti-aliased crack lines (§5, glaze) drawn in UV
-    space, ``line_width_px`` texels wide."""
+def crack_ages(res: SimResult) -> np.ndarray:
+    """(E,) the normalised birth time of every crack edge: its simulated time of birth over
+    the latest (0–1; all 0 when every crack was born at time 0).
+
+    The crack-age map carries this value on crack texels only and 0 elsewhere, so it is
+    constant along each stretch of a crack born in one event and changes only where
+    birth times change (the map used to hold the nearest crack's age everywhere, an
+    interpolated per-vertex field with star-shaped spikes between cracks).
+    """
+    t_max = float(res.crack_time.max()) if res.crack_time.size else 0.0
+    return res.crack_time / t_max if t_max > 0 else np.zeros_like(res.crack_time)
+
+
+def crack_lines(L: OutputMesh, res: SimResult, settings: BakeSettings) -> raster.Raster:
+    """Thin anti-aliased crack lines (§5, glaze) drawn in UV space, ``line_width_px``
+    texels wide: the coverage, and each line's normalised birth time as its value."""
     faces = res.faces
     uv0 = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
-    seg_uv = []
+    seg_uv, seg_edge = [], []
     lookup: dict[tuple[int, int], tuple[int, int, int]] = {}
     for f, tri in enumerate(faces.tolist()):
         for k in range(3):
             a, b = tri[k], tri[(k + 1) % 3]
             lookup.setdefault((a, b), (f, k, (k + 1) % 3))
-    for a, b in res.crack_side_a.tolist():
+    for e, (a, b) in enumerate(res.crack_side_a.tolist()):
         hit = lookup.get((a, b)) or lookup.get((b, a))
         if hit is None:
             continue
         f, i, j = hit
         seg_uv.append((uv0[f, i], uv0[f, j]) if (a, b) in lookup else (uv0[f, j], uv0[f, i]))
+        seg_edge.append(e)
     pts = np.asarray(seg_uv, np.float64).reshape(-1, 2)
     idx = np.arange(pts.shape[0], dtype=np.int64).reshape(-1, 2)
-    return raster.rasterize_lines(pts, idx, settings.resolution, settings.line_width_px,
-                                  supersample=settings.supersample)
+    age = crack_ages(res)[np.asarray(seg_edge, np.int64)][:, None]
+    return raster.rasterize_line_values(pts, idx, age, settings.resolution,
+                                        settings.line_width_px,
+                                        supersample=settings.supersample)

@@ -25,9 +25,9 @@ import numpy as np
 from sim import SimResult
 
 from . import pad, raster
-from .assembly import line_mask, surface_and_walls
+from .assembly import crack_lines, surface_and_walls
 from .load import LoadedMesh, load_mesh
-from .maps import CH_MASK, CH_NZ, N_CHANNELS, BakedMap, finish_maps
+from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, BakedMap, finish_maps
 from .output_mesh import OutputMesh, output_mesh
 from .settings import BakeSettings, Pass
 from .simulate import post_process, simulate_on
@@ -125,7 +125,9 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
                            supersample=settings.supersample)
     vals, cov = ras.values, ras.coverage
     if settings.mask_mode == "lines" and res.crack_roots.shape[0]:
-        vals[..., CH_MASK] = line_mask(L, res, settings)
+        lines = crack_lines(L, res, settings)
+        vals[..., CH_MASK] = lines.coverage
+        vals[..., CH_AGE] = lines.coverage * lines.values[..., 0]  # as walls: × coverage
     timings["rasterize"] = time.perf_counter() - t
     t = time.perf_counter()
     neutral = np.zeros(N_CHANNELS, np.float32)  # no crack, flat normal, zero heights

@@ -9,7 +9,8 @@ crack_mask     1         crack coverage 0–1 (walls, or anti-aliased lines)    
 normal         3         tangent-space normal, OpenGL (+Y) or DirectX (−Y);      png8
                          texel t = (n + 1) / 2, renormalised per texel
 ao             1         ambient occlusion from crack depth (1 = open)          png8
-crack_age      1         normalised birth time of the nearest crack (0–1)       png16
+crack_age      1         normalised birth time of the crack (0–1) on crack      png16
+                         texels, 0 elsewhere
 cell_id        1         one value in [0, 1) per crack-bounded cell             png16
 depth          1         crack depth below the surface, mesh units              png16/exr
 curl           1         curl lift of crack rims, mesh units                    png16/exr
@@ -38,6 +39,9 @@ from .settings import BakeSettings
 #: Attribute channels of the rasterised buffer, in order.
 CHANNELS = ("mask", "depth", "nx", "ny", "nz", "curl", "detail", "age", "cell")
 CH_MASK, CH_DEPTH, CH_NX, CH_NY, CH_NZ, CH_CURL, CH_DETAIL, CH_AGE, CH_CELL = range(9)
+#: Below this crack coverage a texel is not a crack texel (its age map value is 0): one
+#: sample of 16 at 4× supersampling is 0.0625, quantisation noise of the mask is far less.
+AGE_MIN_COVERAGE = 1e-3
 N_CHANNELS = len(CHANNELS)
 
 
@@ -62,7 +66,7 @@ MAPS: dict[str, MapSpec] = {s.name: s for s in (
             "tangent-space normal, texel = (n + 1) / 2"),
     MapSpec("ao", 1, "occlusion", "png8", "occlusion", "ambient occlusion from crack depth"),
     MapSpec("crack_age", 1, "normalised time", "png16", "crack age",
-            "normalised birth time of the nearest crack"),
+            "normalised birth time of the crack on crack texels, 0 elsewhere"),
     MapSpec("cell_id", 1, "cell value", "png16", "cell id", "one value in [0, 1) per cell"),
     MapSpec("depth", 1, "mesh units", "data", "crack depth", "crack depth below the surface"),
     MapSpec("curl", 1, "mesh units", "data", "curl height", "curl lift of crack rims"),
@@ -127,8 +131,11 @@ def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float) -> dict[str,
         occ = np.maximum(occ, gaussian_filter(occ, sigma))
     ao = 1.0 - settings.ao_strength * np.clip(occ, 0.0, 1.0)
 
+    # the age channel is the crack's age × crack coverage (the surface carries 0): divided
+    # by the coverage, a texel holds its crack's age, also at a crack's anti-aliased edge
+    age = np.where(mask > AGE_MIN_COVERAGE, vals[..., CH_AGE] / np.maximum(mask, 1e-12), 0.0)
     texels = {"crack_mask": mask[..., None], "normal": np.clip(0.5 * n + 0.5, 0, 1),
-              "ao": ao[..., None], "crack_age": np.clip(vals[..., CH_AGE], 0, 1),
+              "ao": ao[..., None], "crack_age": np.clip(age, 0, 1),
               "cell_id": np.clip(vals[..., CH_CELL], 0, 1)}
     out = {k: BakedMap(MAPS[k], _hwc(t), MAPS[k].encoding,
                        (-1.0, 1.0) if k == "normal" else (0.0, 1.0))

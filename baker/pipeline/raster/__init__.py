@@ -52,7 +52,7 @@ EGL).
 """
 
 from .context import EGLUnavailable, gl_context, renderer_info
-from .lines import ROUND_CAP_SIDES, rasterize_lines
+from .lines import ROUND_CAP_SIDES, rasterize_line_values, rasterize_lines
 from .triangles import (
                         CONSERVATIVE_EPS,
                         DEFAULT_TILE_SAMPLES,
@@ -65,4 +65,4 @@ from .triangles import (
 
 __all__ = ["CONSERVATIVE_EPS", "DEFAULT_TILE_SAMPLES", "EGLUnavailable", "MAX_CHANNELS",
            "MAX_SNAP_BITS", "MAX_SUPERSAMPLE", "ROUND_CAP_SIDES", "Raster", "gl_context",
-           "rasterize", "rasterize_lines", "renderer_info"]
+           "rasterize", "rasterize_line_values", "rasterize_lines", "renderer_info"]

@@ -7,14 +7,16 @@ import math
 
 import numpy as np
 
-from .triangles import check_index, check_supersample, check_uv, rasterize, resolution_hw
+from .triangles import (Raster, check_index, check_supersample, check_uv, rasterize,
+                        resolution_hw)
 
 #: Polygon used for round line caps (a 12-gon with the disc's area).
 ROUND_CAP_SIDES = 12
 
 
 def _line_triangles(p: np.ndarray, segments: np.ndarray, width: float, caps: str):
-    """Triangles (T, 3, 2) in output-texel units covering the segments ``p[segments]``."""
+    """Triangles (T, 3, 2) in output-texel units covering the segments ``p[segments]``,
+    and (T,) the segment each belongs to (a round cap: the first segment at its point)."""
     a, b = p[segments[:, 0]], p[segments[:, 1]]
     d = b - a
     length = np.linalg.norm(d, axis=1)
@@ -26,10 +28,13 @@ def _line_triangles(p: np.ndarray, segments: np.ndarray, width: float, caps: str
     if caps == "square":
         a, b = a - t * half, b + t * half
     a, b, n = a[ok], b[ok], n[ok] * half
+    seg = np.nonzero(ok)[0]
     quads = [np.stack([a - n, a + n, b + n], axis=1), np.stack([a - n, b + n, b - n], axis=1)]
     tris = np.concatenate(quads, axis=0) if a.shape[0] else np.zeros((0, 3, 2))
+    owner = np.concatenate([seg, seg])
     if caps == "round" and segments.shape[0]:
-        centres = p[np.unique(segments.ravel())]
+        points, first = np.unique(segments.ravel(), return_index=True)
+        centres = p[points]
         k = ROUND_CAP_SIDES
         # circumradius of the regular k-gon whose area equals the disc's
         r = half * math.sqrt(2.0 * math.pi / (k * math.sin(2.0 * math.pi / k)))
@@ -38,7 +43,8 @@ def _line_triangles(p: np.ndarray, segments: np.ndarray, width: float, caps: str
         fan = np.stack([np.zeros(k - 2, np.int64), np.arange(1, k - 1), np.arange(2, k)], axis=1)
         discs = centres[:, None, None, :] + ring[fan][None]                # (P, k-2, 3, 2)
         tris = np.concatenate([tris, discs.reshape(-1, 3, 2)], axis=0)
-    return tris
+        owner = np.concatenate([owner, np.repeat(first // 2, k - 2)])
+    return tris, owner
 
 
 def rasterize_lines(uv, segments, resolution, width_px: float, *, supersample: int = 4,
@@ -74,20 +80,39 @@ def rasterize_lines(uv, segments, resolution, width_px: float, *, supersample: i
     numpy.ndarray
         (H, W) float32 coverage in [0, 1].
     """
+    segments = check_index(segments, check_uv(uv).shape[0], 2, "segments")
+    ones = np.ones((segments.shape[0], 1), np.float32)
+    return rasterize_line_values(uv, segments, ones, resolution, width_px,
+                                 supersample=supersample, caps=caps,
+                                 tile_size=tile_size).coverage
+
+
+def rasterize_line_values(uv, segments, values, resolution, width_px: float, *,
+                          supersample: int = 4, caps: str = "round",
+                          tile_size: int | None = None) -> Raster:
+    """:func:`rasterize_lines` with a value per segment: ``values`` (S, C) float; returns
+    the :class:`~baker.pipeline.raster.triangles.Raster` (the mean value over each
+    texel's covered samples, and the coverage).  A round cap at a point shared by
+    several segments carries the first one's value."""
     uv = check_uv(uv)
     segments = check_index(segments, uv.shape[0], 2, "segments")
+    values = np.asarray(values, np.float32)
+    if values.ndim != 2 or values.shape[0] != segments.shape[0]:
+        raise ValueError(f"values: expected an ({segments.shape[0]}, C) array, one row per "
+                         f"segment, got shape {values.shape}")
     h, w = resolution_hw(resolution)
     if not (np.isfinite(width_px) and width_px > 0):
         raise ValueError(f"width_px: expected a positive width in texels, got {width_px!r}")
     if caps not in ("round", "square", "butt"):
         raise ValueError(f"caps: expected 'round', 'square' or 'butt', got {caps!r}")
     scale = np.array([w, h], np.float64)
-    tris = _line_triangles(uv * scale, segments, float(width_px), caps)
+    tris, owner = _line_triangles(uv * scale, segments, float(width_px), caps)
     if tris.shape[0] == 0:
         check_supersample(supersample)
-        return np.zeros((h, w), np.float32)
+        return Raster(np.zeros((h, w, values.shape[1]), np.float32),
+                      np.zeros((h, w), np.float32))
     tri_uv = (tris / scale).reshape(-1, 2)
-    ones = np.ones((tri_uv.shape[0], 1), np.float32)
+    attrs = np.repeat(values[owner], 3, axis=0)
     tri_faces = np.arange(tri_uv.shape[0], dtype=np.int64).reshape(-1, 3)
-    return rasterize(tri_uv, ones, tri_faces, (h, w), supersample=supersample,
-                     tile_size=tile_size).coverage
+    return rasterize(tri_uv, attrs, tri_faces, (h, w), supersample=supersample,
+                     tile_size=tile_size)

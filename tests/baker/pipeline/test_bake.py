@@ -49,8 +49,9 @@ def test_one_straight_crack_is_a_line_in_the_mask():
     res = Simulation(mesh).result()
     assert res.crack_roots.shape[0] >= 8
     R = 128
-    mask = assembly.line_mask(L, res, BakeSettings(resolution=R, mask_mode="lines",
-                                                   line_width_px=1.5, supersample=4))
+    lines = assembly.crack_lines(L, res, BakeSettings(resolution=R, mask_mode="lines",
+                                                      line_width_px=1.5, supersample=4))
+    mask = lines.coverage
     cols = (np.arange(R) + 0.5) / R - 0.5  # x of texel centres
     rows = 0.5 - (np.arange(R) + 0.5) / R  # y of texel centres (v down)
     X, Y = np.meshgrid(cols, rows)
@@ -61,6 +62,8 @@ def test_one_straight_crack_is_a_line_in_the_mask():
     # every texel row along the crack has the line
     rows_hit = on.any(axis=1)
     assert rows_hit[np.abs(rows) < 0.28].all()
+    # each line carries its edge's birth time (events 1, 2, … at times all 0 here: 0)
+    assert np.abs(lines.values[..., 0]).max() == 0.0
 
 
 def test_uncracked_flat_mesh_has_flat_normal_and_zero_depth():
@@ -321,3 +324,42 @@ def test_overlapping_atlas_is_reported(monkeypatch, tmp_path):
     m = load_mesh_arrays(pos * (1 + 0.01 * pos[:, :1]), faces, name="ball")
     r = bake(m, passes=MUD, settings=BakeSettings(resolution=32, sim_triangles=400))
     assert any("3 faces overlap" in w for w in r.warnings)
+
+
+@pytest.mark.parametrize("bake_fixture", ["cube_bake", "cube_lines_bake"])
+def test_crack_age_is_each_cracks_birth_time_and_zero_elsewhere(bake_fixture, request):
+    """Issue 11, part 4: the crack-age map is an artist's map — on crack texels the
+    normalised birth time of that crack, 0 off the cracks (documented), no field
+    interpolated between cracks (which had star-shaped spikes).  Every crack texel holds a
+    value between the birth times of the crack edges within a few texels of it (a texel
+    where two edges of different ages meet blends them; wide walls reach farther), most
+    hold one exactly."""
+    from scipy.spatial import cKDTree
+
+    from baker.package.cracks import crack_curves
+
+    result, s = request.getfixturevalue(bake_fixture)
+    age = result.maps["crack_age"].values()[..., 0]
+    mask = result.maps["crack_mask"].values()[..., 0]
+    times = assembly.crack_ages(result.sim)
+    assert times.size and times.max() == 1.0
+    assert np.all(age[mask == 0] == 0.0)
+    on = np.argwhere(mask > 0.25)
+    assert on.shape[0] > 200
+    _, uv, edges = crack_curves(result)  # each crack edge in the atlas, in edge order
+    t = np.linspace(0.0, 1.0, 9)[:, None, None]
+    pts = ((1 - t) * uv[edges[:, 0]] + t * uv[edges[:, 1]]) * s.resolution  # texel units
+    owner = np.tile(np.arange(edges.shape[0]), 9)
+    tree = cKDTree(pts.reshape(-1, 2))
+    centres = on[:, ::-1] + 0.5  # (x, y) of each crack texel (v down = row)
+    near = tree.query_ball_point(centres, 4.0)
+    lo = np.array([times[owner[n]].min() if n else np.nan for n in near])
+    hi = np.array([times[owner[n]].max() if n else np.nan for n in near])
+    a = age[on[:, 0], on[:, 1]]
+    found = ~np.isnan(lo)
+    assert found.mean() > 0.95  # (walls of wide gaps reach a little farther)
+    tol = 2.0 / 65535  # png16
+    within = (a[found] >= lo[found] - tol) & (a[found] <= hi[found] + tol)
+    assert within.mean() > 0.99
+    exact = np.abs(a[:, None] - np.unique(times)[None]).min(axis=1) < tol
+    assert exact.mean() > 0.6
