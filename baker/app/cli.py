@@ -1,7 +1,7 @@
 """``crackbake`` — the command line, a thin layer over the Python API
 (:mod:`baker.app.api`), batches (:mod:`baker.app.batch`), the preview and the presets.
 
-    crackbake bake [INPUT] --preset NAME --out DIR [--set key=value …] [--seed N]
+    crackbake bake [INPUT] --preset NAME --out DIR [--quality TIER] [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs]
                    [--faces N] [--frames N] [--json] [--quiet] [--debug]
     crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
@@ -59,6 +59,8 @@ def _preset(args):
     from .presets import apply_overrides
 
     overrides = list(args.set or [])
+    if args.quality is not None:
+        overrides.insert(0, f"quality={args.quality}")
     if args.resolution is not None:
         overrides.append(f"bake.resolution={args.resolution}")
     if args.faces is not None:
@@ -91,7 +93,8 @@ def cmd_bake(args) -> int:
     finally:
         prog.close()
     res = baked.result
-    summary = {"asset": baked.name, "preset": preset.name, "seed": args.seed,
+    summary = {"asset": baked.name, "preset": preset.name, "quality": preset.quality,
+               "seed": args.seed, "sim_triangles": int(res.sim.faces.shape[0]),
                "out": str(written.folder),
                "assets": {k: str(v) for k, v in written.assets.items()},
                "manifest": str(written.manifest), "cracks": str(written.files.cracks),
@@ -197,6 +200,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="crackbake-out", help="output folder")
     b.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a preset value (dotted key), repeatable")
+    b.add_argument("--quality", help="the preset's quality tier: draft (fast previews) or "
+                   "paper (the paper's triangle count); default: the preset's own values")
     b.add_argument("--seed", type=int, default=1)
     b.add_argument("--resolution", type=int)
     b.add_argument("--format", default="glb", help="glb,gltf,usda,usdc,usdz (default glb)")

@@ -50,7 +50,9 @@ from .builtin_assets import AssetSpec
 
 SELECTORS = ("none", "open", "below")
 TOP_KEYS = ("name", "description", "scale", "extends", "asset", "sim", "fields", "passes",
-            "fixed", "bake", "colors")
+            "fixed", "bake", "colors", "tiers", "quality")
+TIER_KEYS = ("description", "sim", "bake")
+DEFAULT_QUALITY = "default"  #: the preset's own values, no tier
 Vec3 = tuple[float, float, float]
 
 
@@ -149,6 +151,11 @@ class Preset:
     bake: BakeSettings
     colors: MaterialColors
     source: str = field(default="", compare=False)
+    #: the quality tier the values come from ("default": the preset's own) and the tiers
+    #: it offers (name → its raw ``description``/``sim``/``bake`` table) — the tier's
+    #: values are already in ``sim`` and ``bake``; these say where they came from
+    quality: str = field(default=DEFAULT_QUALITY, compare=False)
+    tiers: dict = field(default_factory=dict, compare=False)
 
     def passes(self) -> list[Pass]:
         """The simulation passes, for :func:`baker.pipeline.bake.bake`."""
@@ -354,5 +361,37 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
         full = {k: vals.get(k, p.default) for k, p in params.items()}
         fields.append(FieldSpec(t, tuple(sorted(full.items())), pidx))
 
+    tiers = _check_tiers(file, d, sim, bake)
+    quality = coerce(file, "quality", d.get("quality", DEFAULT_QUALITY), str)
+    if quality != DEFAULT_QUALITY and quality not in tiers:
+        names = ", ".join([DEFAULT_QUALITY] + sorted(tiers))
+        raise PresetError(file, "quality", f"expected one of {names} (the preset's [tiers]), "
+                          f"got {quality!r}")
     return Preset(texts["name"], texts["description"], texts["scale"], asset, sim,
-                  tuple(fields), tuple(passes), fixed, bake, colors, source)
+                  tuple(fields), tuple(passes), fixed, bake, colors, source, quality, tiers)
+
+
+def _check_tiers(file: str, d: dict, sim: SimParams, bake: BakeSettings) -> dict:
+    """The preset's ``[tiers.<name>]`` tables (name → table), each checked: ``description``
+    (a string), ``sim`` and ``bake`` (SimParams / BakeSettings values on top of the
+    preset's own)."""
+    tiers = d.get("tiers", {})
+    if not isinstance(tiers, dict):
+        raise PresetError(file, "tiers", f"expected a table of tiers ([tiers.paper] …), "
+                          f"got {describe(tiers)}")
+    for name, t in tiers.items():
+        sec = f"tiers.{name}"
+        if name == DEFAULT_QUALITY:
+            raise PresetError(file, sec, f"{DEFAULT_QUALITY!r} is the preset's own values, "
+                              "not a tier name")
+        if not isinstance(t, dict):
+            raise PresetError(file, sec, f"expected a table, got {describe(t)}")
+        for k in t:
+            if k not in TIER_KEYS:
+                raise PresetError(file, f"{sec}.{k}", f"unknown key; allowed: {', '.join(TIER_KEYS)}")
+        coerce(file, f"{sec}.description", t.get("description", ""), str)
+        construct(file, f"{sec}.sim", lambda **kw: dataclasses.replace(sim, **kw),
+                  params_of(SimParams), t.get("sim", {}))
+        construct(file, f"{sec}.bake", lambda **kw: dataclasses.replace(bake, **kw),
+                  params_of(BakeSettings), t.get("bake", {}))
+    return {name: dict(tiers[name]) for name in sorted(tiers)}

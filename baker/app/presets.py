@@ -22,6 +22,11 @@ table optional; defaults are the dataclasses'):
   ``axis`` (:mod:`sim.boundary`).
 * ``[bake]`` — :class:`baker.pipeline.settings.BakeSettings` fields; ``[colors]`` —
   :class:`baker.package.material.MaterialColors` fields.
+* ``[tiers.<name>]`` — quality tiers: ``description``, and ``sim`` and ``bake`` tables of
+  values that replace the preset's when ``quality = "<name>"`` (a top-level key, or
+  ``--quality``, or the override ``quality=<name>``) selects the tier.  The built-in
+  presets have ``draft`` (fast previews) and ``paper`` (the triangle count of the paper's
+  figure).  Precedence: the preset, then its tier, then ``--set`` overrides.
 
 ``None`` (optional settings such as ``bake.output_faces``) is written ``"none"``.
 Every error is a :class:`~.preset_schema.PresetError` naming the file, the dotted key and
@@ -30,6 +35,7 @@ what is allowed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -115,12 +121,21 @@ def _load_raw(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, str]:
     return _merge(parent, d), shown
 
 
+def _with_tier(d: dict, quality) -> dict:
+    """``d`` with the sim and bake values of its tier ``quality`` merged in (unchanged for
+    the default quality or an unknown tier: :func:`validate` names the error)."""
+    tier = d.get("tiers", {}).get(quality) if isinstance(d.get("tiers"), dict) else None
+    if not isinstance(tier, dict):
+        return d
+    return _merge(d, {k: v for k, v in tier.items() if k in ("sim", "bake")})
+
+
 def load_preset(name_or_path: str | Path) -> Preset:
     """Load and validate a preset: a built-in name (``presets/<name>.toml``, shipped with
     the package) or a user file (a ``.toml`` suffix or an existing path)."""
     path = _locate(name_or_path)
     d, shown = _load_raw(path)
-    return validate(shown, d, str(path))
+    return validate(shown, _with_tier(d, d.get("quality")), str(path))
 
 
 def loads_preset(text: str, file: str = "<string>") -> Preset:
@@ -134,7 +149,7 @@ def loads_preset(text: str, file: str = "<string>") -> Preset:
         parent, pshown = _load_raw(_locate(ext))
         validate(pshown, parent)
         d = _merge({k: v for k, v in parent.items() if k != "name"}, d)
-    return validate(file, d)
+    return validate(file, _with_tier(d, d.get("quality")))
 
 
 def list_presets() -> list[tuple[str, str]]:
@@ -158,16 +173,8 @@ def _parse_value(text: str):
         return text  # a bare word, e.g. fixed.selector=below
 
 
-def apply_overrides(name_or_path: str | Path | Preset, overrides: list[str]) -> Preset:
-    """Load a preset and apply ``key=value`` overrides (dotted keys, TOML values; an
-    integer segment indexes an array: ``fields.0.initial=0.8``)."""
-    if isinstance(name_or_path, Preset):
-        d, shown = resolve_dict(name_or_path), name_or_path.source or name_or_path.name
-        source = name_or_path.source
-    else:
-        path = _locate(name_or_path)
-        d, shown = _load_raw(path)
-        source = str(path)
+def _apply(d: dict, overrides: list[str], shown: str) -> dict:
+    """``d`` with every ``key=value`` override applied in place (and returned)."""
     for item in overrides:
         where = f"{shown} (override {item!r})"
         key, sep, value = item.partition("=")
@@ -202,6 +209,22 @@ def apply_overrides(name_or_path: str | Path | Preset, overrides: list[str]) -> 
             node[last] = _parse_value(value.strip())
         else:
             raise PresetError(where, key, f"{'.'.join(parts[:-1])} is not a table")
+    return d
+
+
+def apply_overrides(name_or_path: str | Path | Preset, overrides: list[str]) -> Preset:
+    """Load a preset and apply ``key=value`` overrides (dotted keys, TOML values; an
+    integer segment indexes an array: ``fields.0.initial=0.8``)."""
+    if isinstance(name_or_path, Preset):
+        d, shown = resolve_dict(name_or_path), name_or_path.source or name_or_path.name
+        source = name_or_path.source
+    else:
+        path = _locate(name_or_path)
+        d, shown = _load_raw(path)
+        source = str(path)
+    # the preset, then its tier (chosen by the file or an override), then the overrides
+    quality = _apply(copy.deepcopy(d), overrides, shown).get("quality")
+    d = _apply(_with_tier(d, quality), overrides, shown)
     shown_over = f"{shown} (with overrides)" if overrides else shown
     return validate(shown_over, d, source)
 
@@ -229,6 +252,8 @@ def resolve_dict(preset: Preset) -> dict:
                    for p in preset.pass_specs]
     d["fields"] = [{"type": f.type, "pass": f.pass_index, **{k: _plain(v) for k, v in f.params}}
                    for f in preset.fields]
+    if preset.tiers:  # kept so that a tier can still be chosen (the values are merged)
+        d["tiers"] = copy.deepcopy(preset.tiers)
     return d
 
 
@@ -264,4 +289,6 @@ def to_toml(preset: Preset) -> str:
     for arr in ("passes", "fields"):
         for t in d[arr]:
             lines += ["", f"[[{arr}]]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    for name, t in d.get("tiers", {}).items():
+        lines += ["", f"[tiers.{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()]
     return "\n".join(lines) + "\n"

@@ -63,6 +63,23 @@ def test_bad_preset_and_bad_input_exit_codes(tmp_path, capsys):
     assert "junk.obj" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
     assert main(["bake", "--format", "fbx", "--out", str(tmp_path), "--quiet"]) == 2
+    assert main(["bake", "--quality", "cinema", "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "quality" in err and "draft" in err and "paper" in err
+
+
+def test_quality_tier_from_the_command_line(tmp_path, capsys):
+    """--quality draft bakes the preset's draft tier (the --set overrides on top)."""
+    egl_or_skip()
+    rc = main(["bake", "--preset", "mud", "--quality", "draft", "--out", str(tmp_path),
+               "--json", "--set", "bake.supersample=1", "--set", "bake.resolution=64",
+               "--quiet"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["quality"] == "draft" and summary["crack_edges"] > 0
+    # the draft tier's 5,000 triangles (S lands within a few per cent of the request,
+    # cracking adds faces), not the preset's 20,000
+    assert 4500 < summary["sim_triangles"] < 8000
 
 
 def test_console_script_runs():

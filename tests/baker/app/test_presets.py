@@ -229,3 +229,47 @@ def test_image_stress_first_pass_cracks_the_dark_letters(tmp_path):
     assert first.sum() > 20 and second.sum() > 20
     assert np.mean(dark[first] > 0.5) > 2 * np.mean(dark[second] > 0.5)
     assert np.mean(dark[first] > 0.5) > 0.5
+
+
+PAPER_TRIANGLES = {  # the triangle count of each preset's figure in the paper (captions)
+    "mud": 19602, "mud-jagged": 19602, "mud-curled": 19602, "crackle-glaze": 39611,
+    "crackle-glass": 75000, "glass-impact": 4804, "wood-grain": 79202, "wood-rings": 79202,
+    "curvature-bias": 105772, "curvature-density": 30008, "image-stress": 80000}
+
+
+def test_every_builtin_preset_has_a_draft_and_a_paper_tier():
+    names = {n for n, _ in list_presets()}
+    assert names == set(PAPER_TRIANGLES)
+    for name, n in PAPER_TRIANGLES.items():
+        p = load_preset(name)
+        assert {"draft", "paper"} <= set(p.tiers) and p.quality == "default"
+        paper = apply_overrides(name, ["quality=paper"])
+        draft = apply_overrides(name, ["quality=draft"])
+        assert paper.quality == "paper" and paper.bake.sim_triangles == n
+        assert draft.bake.sim_triangles < p.bake.sim_triangles <= max(n, 20000)
+        assert paper.passes()[0].fields == p.passes()[0].fields  # tiers change scale only
+
+
+def test_tier_precedence_and_errors(tmp_path):
+    f = tmp_path / "t.toml"
+    f.write_text('[bake]\nsim_triangles = 1000\nresolution = 256\n'
+                 '[tiers.big]\nbake = { sim_triangles = 9000 }\nsim = { alpha = 0.5 }\n')
+    assert load_preset(f).bake.sim_triangles == 1000
+    p = apply_overrides(f, ["quality=big"])
+    assert (p.bake.sim_triangles, p.bake.resolution, p.sim.alpha) == (9000, 256, 0.5)
+    q = apply_overrides(f, ["bake.sim_triangles=4000", "quality=big"])  # --set wins
+    assert q.bake.sim_triangles == 4000 and q.sim.alpha == 0.5
+    assert load_preset(tmp_path / "t.toml") == load_preset(f)
+    g = tmp_path / "again.toml"
+    g.write_text(to_toml(p))
+    assert load_preset(g) == p and "big" in load_preset(g).tiers
+    with pytest.raises(PresetError, match=r"quality: expected one of default, big"):
+        apply_overrides(f, ["quality=huge"])
+    f.write_text('[tiers.big]\nbake = { sim_triangle = 9000 }\n')
+    with pytest.raises(PresetError, match=r"tiers\.big\.bake\.sim_triangle"):
+        load_preset(f)
+    f.write_text('[tiers.big]\nbake = { sim_triangles = 2 }\n')
+    with pytest.raises(PresetError, match=r"tiers\.big\.bake\.sim_triangles"):
+        load_preset(f)
+    f.write_text('quality = "big"\n[tiers.big]\nbake = { sim_triangles = 9000 }\n')
+    assert load_preset(f).bake.sim_triangles == 9000  # a file may choose its tier
