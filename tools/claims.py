@@ -3,6 +3,7 @@
 
     python tools/claims.py                 # every figure, each preset's default tier
     python tools/claims.py --only mud,glaze
+    python tools/claims.py --quality paper # every preset at its paper tier
     python tools/claims.py --quick         # tiny meshes, one seed (a smoke test)
 
 Every figure is measured on the crack graph of a bake's simulation (the crack root
@@ -62,17 +63,18 @@ TEAPOT = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "teapot.stl
 
 
 class Runner:
-    """Simulates presets through the baker's stages (cached per preset, overrides and
-    seed); ``quick`` shrinks every simulation to a smoke test."""
+    """Simulates presets through the baker's stages at a quality tier (None: the preset's
+    own values); ``quick`` shrinks every simulation to a smoke test."""
 
-    def __init__(self, quick: bool):
+    def __init__(self, quick: bool, quality: str | None = None):
         self.quick = quick
+        self.quality = quality
         self.seeds = (1,) if quick else SEEDS
 
     def runs(self, preset: str, overrides=(), seeds=None, source=None):
         """[(SimResult, h, L)] for each seed (h: S's mean edge, L: the output mesh)."""
-        over = list(overrides) + (["bake.sim_triangles=2500", "sim.max_events=400"]
-                                  if self.quick else [])
+        over = ([f"quality={self.quality}"] if self.quality else []) + list(overrides) + (
+            ["bake.sim_triangles=2500", "sim.max_events=400"] if self.quick else [])
         p = apply_overrides(preset, over)
         mesh = build_asset(p.asset, p.asset_name) if source is None else load_mesh(source)
         timings: dict[str, float] = {}
@@ -240,10 +242,11 @@ GROUPS = {"mud": mud, "wood": wood_and_glass, "glaze": glaze, "curvature": curva
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny meshes, one seed")
+    ap.add_argument("--quality", help="the presets' quality tier (draft, paper)")
     ap.add_argument("--only", default=",".join(GROUPS), help="comma-separated groups: "
                     + ", ".join(GROUPS))
     a = ap.parse_args(argv)
-    run = Runner(a.quick)
+    run = Runner(a.quick, a.quality)
     for g in a.only.split(","):
         if g not in GROUPS:
             ap.error(f"--only: unknown group {g!r}; expected some of {', '.join(GROUPS)}")

@@ -42,7 +42,7 @@ class AssetSpec:
     subdivisions: int = param(4, ge=0, le=7)
     bump_height: float = param(0.25, finite=True)
     bump_width: float = param(0.15, gt=0)
-    edge: float = param(0.006, gt=0)
+    edge: float = param(0.008, gt=0)
 
     def __post_init__(self):
         check_params(self)

@@ -51,7 +51,7 @@ from .builtin_assets import AssetSpec
 SELECTORS = ("none", "open", "below")
 TOP_KEYS = ("name", "description", "scale", "extends", "asset", "sim", "fields", "passes",
             "fixed", "bake", "colors", "tiers", "quality")
-TIER_KEYS = ("description", "sim", "bake")
+TIER_KEYS = ("description", "asset", "sim", "bake")
 DEFAULT_QUALITY = "default"  #: the preset's own values, no tier
 Vec3 = tuple[float, float, float]
 
@@ -152,8 +152,8 @@ class Preset:
     colors: MaterialColors
     source: str = field(default="", compare=False)
     #: the quality tier the values come from ("default": the preset's own) and the tiers
-    #: it offers (name → its raw ``description``/``sim``/``bake`` table) — the tier's
-    #: values are already in ``sim`` and ``bake``; these say where they came from
+    #: it offers (name → its raw description/asset/sim/bake table): the tier's values are
+    #: already in ``asset``, ``sim`` and ``bake``; these say where they came from
     quality: str = field(default=DEFAULT_QUALITY, compare=False)
     tiers: dict = field(default_factory=dict, compare=False)
 
@@ -361,7 +361,7 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
         full = {k: vals.get(k, p.default) for k, p in params.items()}
         fields.append(FieldSpec(t, tuple(sorted(full.items())), pidx))
 
-    tiers = _check_tiers(file, d, sim, bake)
+    tiers = _check_tiers(file, d, asset, sim, bake)
     quality = coerce(file, "quality", d.get("quality", DEFAULT_QUALITY), str)
     if quality != DEFAULT_QUALITY and quality not in tiers:
         names = ", ".join([DEFAULT_QUALITY] + sorted(tiers))
@@ -371,10 +371,11 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
                   tuple(fields), tuple(passes), fixed, bake, colors, source, quality, tiers)
 
 
-def _check_tiers(file: str, d: dict, sim: SimParams, bake: BakeSettings) -> dict:
+def _check_tiers(file: str, d: dict, asset: AssetSpec, sim: SimParams,
+                 bake: BakeSettings) -> dict:
     """The preset's ``[tiers.<name>]`` tables (name → table), each checked: ``description``
-    (a string), ``sim`` and ``bake`` (SimParams / BakeSettings values on top of the
-    preset's own)."""
+    (a string), ``asset``, ``sim`` and ``bake`` (AssetSpec / SimParams / BakeSettings
+    values on top of the preset's own)."""
     tiers = d.get("tiers", {})
     if not isinstance(tiers, dict):
         raise PresetError(file, "tiers", f"expected a table of tiers ([tiers.paper] …), "
@@ -390,6 +391,8 @@ def _check_tiers(file: str, d: dict, sim: SimParams, bake: BakeSettings) -> dict
             if k not in TIER_KEYS:
                 raise PresetError(file, f"{sec}.{k}", f"unknown key; allowed: {', '.join(TIER_KEYS)}")
         coerce(file, f"{sec}.description", t.get("description", ""), str)
+        construct(file, f"{sec}.asset", lambda **kw: dataclasses.replace(asset, **kw),
+                  params_of(AssetSpec), t.get("asset", {}))
         construct(file, f"{sec}.sim", lambda **kw: dataclasses.replace(sim, **kw),
                   params_of(SimParams), t.get("sim", {}))
         construct(file, f"{sec}.bake", lambda **kw: dataclasses.replace(bake, **kw),

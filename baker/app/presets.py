@@ -22,8 +22,8 @@ table optional; defaults are the dataclasses'):
   ``axis`` (:mod:`sim.boundary`).
 * ``[bake]`` — :class:`baker.pipeline.settings.BakeSettings` fields; ``[colors]`` —
   :class:`baker.package.material.MaterialColors` fields.
-* ``[tiers.<name>]`` — quality tiers: ``description``, and ``sim`` and ``bake`` tables of
-  values that replace the preset's when ``quality = "<name>"`` (a top-level key, or
+* ``[tiers.<name>]`` — quality tiers: ``description``, and ``asset``, ``sim`` and ``bake``
+  tables of values that replace the preset's when ``quality = "<name>"`` (a top-level key, or
   ``--quality``, or the override ``quality=<name>``) selects the tier.  The built-in
   presets have ``draft`` (fast previews) and ``paper`` (the triangle count of the paper's
   figure).  Precedence: the preset, then its tier, then ``--set`` overrides.
@@ -122,12 +122,12 @@ def _load_raw(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, str]:
 
 
 def _with_tier(d: dict, quality) -> dict:
-    """``d`` with the sim and bake values of its tier ``quality`` merged in (unchanged for
+    """``d`` with the asset, sim and bake values of its tier ``quality`` merged in (unchanged for
     the default quality or an unknown tier: :func:`validate` names the error)."""
     tier = d.get("tiers", {}).get(quality) if isinstance(d.get("tiers"), dict) else None
     if not isinstance(tier, dict):
         return d
-    return _merge(d, {k: v for k, v in tier.items() if k in ("sim", "bake")})
+    return _merge(d, {k: v for k, v in tier.items() if k in ("asset", "sim", "bake")})
 
 
 def load_preset(name_or_path: str | Path) -> Preset:

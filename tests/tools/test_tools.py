@@ -30,8 +30,8 @@ def figures(out: str) -> dict[str, str]:
 
 def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
-        "bench_sim.py", "bench_bake.py", "bench_raster.py", "claims.py", "gallery.py",
-        "make_preset_images.py"}, "a new tool needs a smoke test here"
+        "bench_sim.py", "bench_bake.py", "bench_raster.py", "bench_tiers.py", "claims.py",
+        "gallery.py", "make_preset_images.py"}, "a new tool needs a smoke test here"
 
 
 def test_bench_sim_quick():
@@ -49,6 +49,13 @@ def test_bench_bake_quick():
 def test_bench_raster_quick():
     f = figures(run("bench_raster.py", "--quick", "--repeat", "1"))
     assert "renderer" in f and any(k.startswith("raster_") for k in f)
+
+
+def test_bench_tiers_quick():
+    f = figures(run("bench_tiers.py", "--quick"))
+    for name in ("mud", "crackle-glaze"):
+        assert float(f[f"{name}_draft_s"]) > 0 and int(f[f"{name}_draft_events"]) > 0
+        assert int(f[f"{name}_draft_sim_triangles"]) > 1000
 
 
 def test_claims_quick():
