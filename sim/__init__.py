@@ -12,7 +12,10 @@ Modules: :mod:`sim.mesh` (the cracking mesh), :mod:`sim.geometry` (frames, β),
 :mod:`sim.simulate` (the loop, §3.1), :mod:`sim.fields` (§4.2), :mod:`sim.curvature`,
 :mod:`sim.boundary` (fixed-boundary selectors), :mod:`sim.finish` and :mod:`sim.post`
 (§5), :mod:`sim.timelapse` (Fig. 14), :mod:`sim.network` (statistics of a crack network:
-orientation moments, tortuosity, junction angles — the claims as numbers).
+orientation moments, tortuosity, junction angles — the claims as numbers),
+:mod:`sim.isomesh` (isotropic simulation meshes conforming to a parameter mesh),
+:mod:`sim.constraints` (bonded layers, symmetric and held boundaries: projectors of the
+virtual displacement).
 """
 
 from . import boundary, post, primitives
