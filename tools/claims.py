@@ -22,7 +22,8 @@ simulation mesh S, the passes and the finishing — for seeds 1–3 (pooled) unl
 * ``wood_grain_within20`` — crack length within 20° of the grain (Fig. 7);
   ``wood_rings_radial20`` — within 20° of the radius (Fig. 8);
 * ``impact_radial_first30``/``_last30`` — crack length within 20° of the radius among
-  the first / last 30 % of events (Fig. 3);
+  the crack edges of the first / last 30 % of events (by the edges' event quantiles, as
+  the claim test) (Fig. 3);
 * ``glaze_base_perpendicular20`` — crack length within 5 % of the height above the
   cup's fixed base that lies within 20° of the base's normal (Fig. 5);
   ``glaze_axis_m2`` — m2 of every segment's angle to the cup's axis (0: no hoops);
@@ -157,9 +158,11 @@ def wood_and_glass(run: Runner) -> dict:
     runs = run.runs("glass-impact")
     pts, e, d, L = graph(runs)
     radial = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]]) * [1, 1, 0]
-    ev = np.concatenate([r.crack_event / max(r.n_events, 1) for r, *_ in runs])
-    out["impact_radial_first30"] = nw.length_share_within(d, L, radial, 20, ev <= 0.3)
-    out["impact_radial_last30"] = nw.length_share_within(d, L, radial, 20, ev > 0.7)
+    ev = [r.crack_event for r, *_ in runs]  # as the claim test: quantiles of the edges' events
+    first = np.concatenate([e <= np.quantile(e, 0.3) for e in ev])
+    last = np.concatenate([e > np.quantile(e, 0.7) for e in ev])
+    out["impact_radial_first30"] = nw.length_share_within(d, L, radial, 20, first)
+    out["impact_radial_last30"] = nw.length_share_within(d, L, radial, 20, last)
     return out
 
 
