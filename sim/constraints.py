@@ -39,7 +39,7 @@ import numpy as np
 
 from .mesh import FIXED, FREE, CrackMesh
 
-CORNER_EIG = 0.5  #: a conormal direction whose weight Σ c cᵀ exceeds this is held
+CORNER_EIG = 0.5  #: a boundary direction whose weight in Σ c cᵀ exceeds this is held
 
 
 @nb.njit(cache=True)
@@ -79,7 +79,7 @@ class Projectors:
         then not also be zeroed as fixed nodes: the simulation passes no fixed mask).
 
     :meth:`update` returns the (N, 3, 3) array for :func:`sim.relax.relax_steps` (None
-    when neither is set), recomputing only the nodes whose faces changed since the last
+    when none is set), recomputing only the nodes whose faces changed since the last
     call (``CrackMesh.changed_vertices``).
     """
 

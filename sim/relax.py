@@ -92,7 +92,7 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
     proj : (≥N, 3, 3) float64 or None — per-node projector applied to the net force
         before it moves the node (``g_n ← P_n g_n``): identity for a free node, the
         tangent-plane projector for a layer bonded to its substrate (see
-        :func:`sim.constraints.projectors`).  None: every node free (the paper).
+        :class:`sim.constraints.Projectors`).  None: every node free (the paper).
     """
     M = faces.shape[0]
     N = n_vertices
