@@ -75,7 +75,8 @@ class Runner:
     def runs(self, preset: str, overrides=(), seeds=None, source=None):
         """[(SimResult, h, L)] for each seed (h: S's mean edge, L: the output mesh)."""
         over = ([f"quality={self.quality}"] if self.quality else []) + list(overrides) + (
-            ["bake.sim_triangles=2500", "sim.max_events=400"] if self.quick else [])
+            ["bake.sim_triangles=2500", "sim.max_events=400", "asset.edge=0.03"]
+            if self.quick else [])
         p = apply_overrides(preset, over)
         mesh = build_asset(p.asset, p.asset_name) if source is None else load_mesh(source)
         timings: dict[str, float] = {}
@@ -173,7 +174,7 @@ def glaze(run: Runner) -> dict:
     out["glaze_base_perpendicular20"] = nw.length_share_within(
         d, L, np.array([0.0, 0.0, 1.0]), 20, low)
     out["glaze_axis_m2"] = nw.orientation_moments(nw.angles_to_axis(pts, e, (0, 0, 1)), L)[2]
-    if TEAPOT.exists():
+    if TEAPOT.exists() and not run.quick:
         (r, *_), = run.runs("crackle-glaze", seeds=(1,), source=TEAPOT)
         out["glaze_teapot_edges"] = int(r.crack_roots.shape[0])
         out["glaze_teapot_cells"] = int(np.unique(cells(r)).size)

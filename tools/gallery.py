@@ -30,7 +30,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    tiny = ["bake.resolution=128", "bake.sim_triangles=2000", "bake.supersample=1"]
+    tiny = ["bake.resolution=128", "bake.sim_triangles=2000", "bake.supersample=1",
+            "asset.edge=0.03"]
     with tempfile.TemporaryDirectory() as tmp:
         for name, _ in list_presets():
             t = time.perf_counter()
