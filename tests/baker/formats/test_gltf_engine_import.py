@@ -2,7 +2,8 @@
 
 The glb goes into a throw-away Godot project, the editor imports it (``--editor --quit``
 under a time limit), and a SceneTree script loads the imported scene and prints what the
-engine made of the material.  .ci/run installs godot3-server; without it the test skips.
+engine made of the material.  .ci/run installs godot3-server; without it the test skips
+(fails under CRACKBAKE_REQUIRE_ALL, as in CI).
 """
 
 from __future__ import annotations
@@ -11,8 +12,7 @@ import shutil
 import subprocess
 import time
 
-import pytest
-from conftest import egl_or_skip, mud_passes
+from conftest import egl_or_skip, mud_passes, require_tool
 
 from baker.formats.write import write_package
 from baker.package.gather import gather
@@ -20,8 +20,6 @@ from baker.pipeline.bake import bake
 from baker.pipeline.load import load_mesh_arrays
 from baker.pipeline.settings import BakeSettings
 from sim import primitives
-
-GODOT = shutil.which("godot3-server")
 
 SCRIPT = """extends SceneTree
 
@@ -50,8 +48,8 @@ func _init():
 """
 
 
-@pytest.mark.skipif(GODOT is None, reason="godot3-server is not installed (.ci/run installs it)")
 def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
+    godot = require_tool("godot3-server", "Debian's Godot 3 headless (.ci/run installs it)")
     egl_or_skip()
     pos, faces = primitives.plane(8, jitter=0.0)
     res = bake(load_mesh_arrays(pos, faces, name="tile"), passes=mud_passes(),
@@ -66,7 +64,7 @@ def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
     shutil.copy(ex.assets["glb"], proj / "asset.glb")
     # Godot 3.2's headless editor imports and then does not exit: wait for the import
     # (the .md5 stamp is written last), then stop it
-    editor = subprocess.Popen([GODOT, "--path", str(proj), "--editor", "--quit"],
+    editor = subprocess.Popen([godot, "--path", str(proj), "--editor", "--quit"],
                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
     try:
@@ -80,7 +78,7 @@ def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
         editor.kill()
         editor.wait()
     assert list((proj / ".import").glob("asset.glb-*.scn")), "Godot did not import the glb"
-    out = subprocess.run([GODOT, "--path", str(proj), "-s", "check.gd"], capture_output=True,
+    out = subprocess.run([godot, "--path", str(proj), "-s", "check.gd"], capture_output=True,
                          text=True, timeout=120, stdin=subprocess.DEVNULL).stdout
     got = dict(line.split(": ", 1) for line in out.splitlines() if line.startswith("CRACKBAKE_"))
     assert got.get("CRACKBAKE_IMPORT") != "failed", out

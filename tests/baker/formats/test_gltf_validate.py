@@ -6,18 +6,15 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
-from conftest import REPO
+from conftest import REPO, require_tool
 
 from baker.app.cli import main
 from baker.formats import gltf_validate as vg
 
-needs_npm = pytest.mark.skipif(shutil.which("node") is None or shutil.which("npm") is None,
-                               reason="Node.js and npm are not on PATH")
 
 
 def test_missing_node_or_npm_is_a_one_line_error(monkeypatch, tmp_path, capsys):
@@ -45,9 +42,10 @@ def test_nothing_is_installed_unless_asked(monkeypatch, tmp_path):
         f"gltf-validator-{vg.VALIDATOR_VERSION}"
 
 
-@needs_npm
 def test_first_use_installs_once_into_a_fresh_user_cache(tmp_path):
     """Two processes validate at once with an empty cache: one npm install, both find it."""
+    for tool in ("node", "npm"):
+        require_tool(tool, "the Khronos glTF validator installs with npm and runs on Node.js")
     env = {k: v for k, v in os.environ.items() if k != vg.VALIDATOR_ENV}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     code = "from baker.formats import gltf_validate as vg; print(vg.find_validator())"
@@ -66,9 +64,8 @@ def test_first_use_installs_once_into_a_fresh_user_cache(tmp_path):
                     f"gltf-validator-{vg.VALIDATOR_VERSION}"]      # no temporary folder
 
 
-@needs_npm
-def test_validator_found_through_env_var(monkeypatch):
-    found = vg.find_validator()
+def test_validator_found_through_env_var(monkeypatch, gltf_validator):
+    found = gltf_validator
     monkeypatch.setenv(vg.VALIDATOR_ENV, str(found.parent))   # a node_modules folder
     monkeypatch.setenv("XDG_CACHE_HOME", "/nonexistent")       # not from the cache
     assert vg.find_validator(install=False) == found

@@ -15,9 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
-
-pytest.importorskip("pxr", reason='needs usd-core: pip install "usd-core>=26.8,<27"')
-
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
 
 from baker.formats.images import decode_image, stored_values
