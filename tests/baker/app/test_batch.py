@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import REPO
+from conftest import REPO, assert_colour_tags
 
 from baker.app.batch import JOB_FILE, ManifestError, run_batch
 from baker.formats.records import sha256
@@ -84,6 +84,7 @@ def test_failures_isolated_and_outputs_complete(first):
             continue
         dest = out / e["dest"]
         assert dest == out / e["preset"] / e["asset"] and intact(dest)
+        assert assert_colour_tags(dest) == 9 + 4      # the files, the glb's four slots
         assert e["error"] is None and e["crack_events"] > 0 and e["crack_edges"] > 0
         assert (dest / f"{e['asset']}.glb").is_file()
         assert {o["path"] for o in e["outputs"]} >= {f"{e['asset']}.glb",

@@ -2,7 +2,8 @@
 
 One real bake (an icosphere under uniform shrinkage, 128² maps) exported as ``.glb``,
 ``.gltf`` and ``.usdz`` serves every test.  The GL tests skip only when
-:class:`baker.pipeline.raster.EGLUnavailable` is raised, with its message as the reason.
+:class:`baker.pipeline.raster.EGLUnavailable` is raised, with its message as the reason
+(and fail then under CRACKBAKE_REQUIRE_ALL).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import mud_passes
+from conftest import COLOUR_CHUNKS, SRGB_CHUNKS, mud_passes, png_chunks
 
 from baker.app.preview import BACKGROUND, PreviewError, encode_srgb, render_preview
 from baker.formats.images import read_image, write_png8
@@ -44,6 +45,7 @@ def _render(src, out, **kw) -> np.ndarray:
     assert path == out and out.is_file()
     pixels, attrs = read_image(out)
     assert attrs["bitdepth"] == 8
+    assert set(png_chunks(out.read_bytes())) & COLOUR_CHUNKS == SRGB_CHUNKS  # a picture
     return pixels
 
 

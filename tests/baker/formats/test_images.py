@@ -4,28 +4,12 @@ colour chunks each colour space writes, byte determinism, atomic writes."""
 from __future__ import annotations
 
 import os
-import struct
 
 import numpy as np
 import pytest
+from conftest import COLOUR_CHUNKS, SRGB_CHUNKS, png_chunks
 
 from baker.formats.images import read_image, write_exr, write_png8, write_png16
-
-
-def png_chunks(path):
-    """Chunk types of a PNG file, in order (walks the chunk list)."""
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    pos, types = 8, []
-    while pos < len(data):
-        (length,) = struct.unpack(">I", data[pos:pos + 4])
-        types.append(data[pos + 4:pos + 8].decode("ascii"))
-        pos += 12 + length
-    assert types[0] == "IHDR" and types[-1] == "IEND"
-    return types
-
-
-COLOUR_CHUNKS = {"sRGB", "gAMA", "cHRM", "iCCP"}
 
 
 def test_png8_round_trip_and_colour_chunks(tmp_path):
@@ -38,12 +22,9 @@ def test_png8_round_trip_and_colour_chunks(tmp_path):
             back, attrs = read_image(p)
             assert back.shape == (9, 13, channels) and attrs["bitdepth"] == 8
             assert np.abs(back - img[:, :, :channels]).max() <= 0.5 / 255 + 1e-7
-            chunks = set(png_chunks(p))
+            chunks = set(png_chunks(p.read_bytes()))
             assert "tIME" not in chunks
-            if cs == "sRGB":
-                assert "sRGB" in chunks
-            else:
-                assert not chunks & COLOUR_CHUNKS, chunks
+            assert chunks & COLOUR_CHUNKS == (SRGB_CHUNKS if cs == "sRGB" else set()), chunks
     # uint8 input is written as is
     u8 = (rng.random((4, 5, 3)) * 255).astype(np.uint8)
     write_png8(tmp_path / "u8.png", u8, "raw")
@@ -58,9 +39,9 @@ def test_png16_and_exr_round_trip(tmp_path):
     back, attrs = read_image(tmp_path / "h.png")
     assert back.shape == (11, 7, 1) and attrs["bitdepth"] == 16
     assert np.abs(back[:, :, 0] - img[:, :, 0]).max() <= 1 / 65535
-    assert not set(png_chunks(tmp_path / "h.png")) & COLOUR_CHUNKS
+    assert not set(png_chunks((tmp_path / "h.png").read_bytes())) & COLOUR_CHUNKS
     write_png16(tmp_path / "c.png", img, "sRGB")
-    assert "sRGB" in png_chunks(tmp_path / "c.png")
+    assert set(png_chunks((tmp_path / "c.png").read_bytes())) & COLOUR_CHUNKS == SRGB_CHUNKS
     hdr = np.concatenate([img * 100 - 20, img[:, :, :1]], axis=2).astype(np.float32)
     for cs, tag in (("linear", "lin_rec709_scene"), ("raw", "data")):
         write_exr(tmp_path / f"d_{cs}.exr", hdr, cs)

@@ -7,21 +7,21 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import egl_or_skip, mud_passes, shared_mesh
+from conftest import assert_colour_tags, egl_or_skip, mud_passes, shared_mesh
 
 from baker.formats import write as write_mod
 from baker.formats.gltf_read import read_gltf
 from baker.formats.images import read_image, stored_values
 from baker.formats.write import WRITERS, formats, register_writer, write_package
 from baker.package.gather import gather
+from baker.package.profiles import PROFILES
 
 ALL = ("glb", "gltf", "usda", "usdc", "usdz")
-needs_node = pytest.mark.skipif(shutil.which("node") is None, reason="Node.js is not on PATH")
 
 
 def sha(p: Path) -> str:
@@ -57,6 +57,19 @@ def test_written_textures_store_the_package_texels(tile_bake, tmp_path):
     for t in pkg.textures():
         back = read_image(tmp_path / t.file)[0]
         np.testing.assert_array_equal(back, stored_values(t.pixels, t.encoding), err_msg=t.file)
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_only_the_base_colour_png_is_tagged_srgb(tile_bake, tmp_path, profile):
+    """docs/conventions.md, "colour spaces": in every profile and format, each shipped PNG —
+    the files beside the asset, the GLB's embedded images, the usdz's packed ones — has
+    sRGB/gAMA/cHRM chunks when it is the base colour and no colour chunk otherwise (the
+    normal map, ORM, HDRP mask map, data maps and time-lapse frames are data)."""
+    w = write_package(gather(tile_bake, profile=profile, frames=2), tmp_path, ALL)
+    n_files = len(list(tmp_path.glob("*.png")))
+    n_usdz = sum(n.endswith(".png") for n in zipfile.ZipFile(w.assets["usdz"]).namelist())
+    assert n_files >= 11 and n_usdz >= 4
+    assert assert_colour_tags(tmp_path) == n_files + 4 + n_usdz   # + the GLB's four slots
 
 
 def test_same_package_same_bytes(tile_bake, tmp_path):
@@ -98,7 +111,7 @@ def test_a_failed_write_leaves_no_temporary_file(tile_bake, tmp_path, monkeypatc
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]
 
 
-@needs_node
+@pytest.mark.usefixtures("gltf_validator")
 def test_baked_asset_validates_and_reads_back_in_every_format(tile_bake, tmp_path):
     """A real bake as glb, gltf, usda, usdc and usdz: the Khronos validator reports no
     error and no warning, UsdValidation no error, and real readers see the mesh."""
@@ -125,26 +138,47 @@ def test_baked_asset_validates_and_reads_back_in_every_format(tile_bake, tmp_pat
         assert UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()[0]
 
 
-def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path):
-    """fuze.obj with its texture, UVs kept: the exported glTF's UVs are the input's and its
-    base colour still shows the original texture outside the cracks."""
-    fuze = shared_mesh("fuze.obj")
+def textured_tile(folder: Path) -> Path:
+    """An OBJ tile (12 × 12 cells, jittered) with its own UVs, an MTL and a colour texture:
+    kept-UV coverage that needs nothing outside the repository."""
+    from baker.formats.images import write_png8
+    from sim import primitives
+
+    pos, faces = primitives.plane(12, rng=3)
+    y, x = np.mgrid[0:64, 0:64] / 63.0
+    write_png8(folder / "tile texture.png", np.stack([x, y, 0.5 + 0 * x], axis=2), "sRGB")
+    (folder / "tile.mtl").write_text("newmtl rock\nKd 1 1 1\nmap_Kd tile texture.png\n")
+    lines = ["mtllib tile.mtl", "usemtl rock"]
+    lines += [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in pos]
+    lines += [f"vt {a + 0.5:.6f} {b + 0.5:.6f}" for a, b, _ in pos]       # OBJ: v up
+    lines += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in faces + 1]
+    (folder / "tile.obj").write_text("\n".join(lines) + "\n")
+    return folder / "tile.obj"
+
+
+@pytest.mark.parametrize("source", ["textured tile", "fuze.obj"])
+def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path, source):
+    """A textured input with its UVs kept (a tile made here; fuze.obj from
+    ../shared/meshes): the exported glTF's UVs are the input's and its base colour still
+    shows the original texture outside the cracks, darker in them."""
+    path = textured_tile(tmp_path) if source == "textured tile" else shared_mesh(source)
     egl_or_skip()
     from baker.pipeline.bake import bake
     from baker.pipeline.load import load_mesh
     from baker.pipeline.settings import BakeSettings
 
-    mesh = load_mesh(fuze)
+    mesh = load_mesh(path)
+    assert mesh.uv is not None and mesh.base_color_texture is not None
     s = BakeSettings(resolution=256, supersample=1, sim_triangles=4000, keep_uvs=True)
     res = bake(mesh, passes=mud_passes(), settings=s, seed=2)
     tex = read_image(mesh.base_color_texture)[0]
-    w = write_package(gather(res, base_color_texture=tex), tmp_path, ("gltf",))
+    w = write_package(gather(res, base_color_texture=tex), tmp_path / "out", ("gltf",))
     g = read_gltf(w.assets["gltf"])
     prim = g.doc["meshes"][0]["primitives"][0]
     uv = g.accessor(prim["attributes"]["TEXCOORD_0"])
     np.testing.assert_array_equal(uv, mesh.uv.astype(np.float32))
     # outside the cracks the base colour is the original texture, resampled to 256²
-    base = read_image(tmp_path / "fuze_BaseColor.png")[0][..., :3]
+    base = read_image(w.assets["gltf"].parent / f"{mesh.name}_BaseColor.png")[0][..., :3]
     ys = np.arange(256) * tex.shape[0] // 256
     xs = np.arange(256) * tex.shape[1] // 256
     ref = tex[ys][:, xs, :3]
@@ -153,5 +187,5 @@ def test_kept_uv_round_trip_keeps_the_inputs_texture(tmp_path):
     assert clean.mean() > 0.1
     assert np.abs(base[clean] - ref[clean]).max() < 2.5 / 255
     cracked = mask > 0.9
-    if cracked.any():
-        assert base[cracked].mean() < ref[cracked].mean()
+    assert cracked.sum() > 100, "the kept-UV bake did not crack"
+    assert base[cracked].mean() < ref[cracked].mean()
