@@ -172,6 +172,9 @@ def cmd_validate(args) -> int:
             rep = validate_gltf(p)
             ok = rep.errors == 0
             line = f"{p}: glTF {rep.errors} errors, {rep.warnings} warnings"
+            for m in rep.messages:
+                if m.severity in ("error", "warning"):
+                    line += f"\n  {m}"
         elif suffix in (".usda", ".usdc", ".usd", ".usdz"):
             from baker.formats.usd_validate import validate_usd
 
