@@ -75,10 +75,11 @@ def shared_mesh(name: str) -> Path:
 
 def validator_or_skip() -> Path:
     """The Khronos glTF validator's package folder, installed into the user cache on first
-    use; skip (fail under CRACKBAKE_REQUIRE_ALL) when Node/npm are missing or the install
-    fails, with the validator's own one-line reason."""
+    use; skip (fail under CRACKBAKE_REQUIRE_ALL) when Node is missing, or npm when it must
+    install, or the install fails, with the validator's own one-line reason."""
     from baker.formats.gltf_validate import ValidatorUnavailable, find_validator
 
+    require_tool("node", "the Khronos glTF validator runs on Node.js")
     try:
         return find_validator()
     except ValidatorUnavailable as exc:

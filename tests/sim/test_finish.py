@@ -54,18 +54,40 @@ def test_tip_of_a_fresh_crack_has_360_degrees_of_material():
         assert int(v) not in find_tips(m)
 
 
-def test_frames_replay_the_crack_record():
+def crack_length(res) -> float:
+    return float(np.linalg.norm(np.diff(res.positions[res.crack_roots], axis=1), axis=2).sum())
+
+
+def test_frames_replay_the_network_as_it_stood():
+    """Fig. 14 from the record alone: the frame at event k / time t has the crack length
+    the live network had right after that event (snapshots taken during the run, so a
+    record whose births are wrong — e.g. a crack edge split later taking the splitter's
+    birth — fails), and it is the network of the last event by then."""
     pos, faces = primitives.plane(20, rng=2)
     sim = Simulation(CrackMesh(pos, faces), 2)
-    sim.run(SimParams(), MUD)
+    live = []   # (event, time, crack length) after every event
+
+    def snapshot(ev):
+        live.append((ev.index, ev.time, crack_length(sim.result())))
+
+    sim.run(SimParams(), MUD, snapshot)
     res = sim.result()
+    assert len(live) == res.n_events >= 20
+    assert res.crack_roots.shape[0] > len(live), "no event added several edges"
+    seg = np.linalg.norm(np.diff(res.positions[res.crack_roots], axis=1), axis=2)[:, 0]
+
+    def replayed(f) -> float:
+        return float(seg[f.edges].sum())
+
+    for f in frames(res, len(live), by="events"):
+        k, t, length = live[f.event - 1]
+        assert f.event == k and replayed(f) == pytest.approx(length, rel=1e-12)
+    for f in frames(res, 7, by="time"):
+        k, t, length = max(s for s in live if s[1] <= f.time)   # the last event by then
+        assert f.event == k and replayed(f) == pytest.approx(length, rel=1e-12)
     fr = frames(res, 5)
     assert len(fr) == 5 and fr[-1].edges.all()
     counts = [f.edges.sum() for f in fr]
     assert counts == sorted(counts) and counts[0] < counts[-1]
-    for f in fr:  # a frame holds exactly the edges born by its time
-        np.testing.assert_array_equal(f.edges, res.crack_time <= f.time)
-    ev = frames(res, 4, by="events")
-    np.testing.assert_array_equal(ev[1].edges, res.crack_event <= ev[1].event)
     with pytest.raises(ValueError, match="n ≥ 1"):
         frames(res, 0)

@@ -271,9 +271,8 @@ def test_regular_right_triangle_grid_isotropic_tension():
     assert_allclose(lam[right], c * (r2 + np.sqrt(6)) / (2 * (1 + r2)), rtol=1e-12)
     tilt = np.degrees(np.arccos(np.abs(_eigvecs(zeta, lam)[right][:, 1])))
     # eigenvector (Z_xy, v⁺ − Z_xx) of the 2×2 block: tan(tilt from ŷ) = √2 / (√6 + 2)
-    expected_tilt = np.degrees(np.arctan(r2 / (np.sqrt(6) + 2)))
-    assert_allclose(expected_tilt, 17.63, atol=0.01)
-    assert_allclose(tilt, expected_tilt, atol=1e-6)
+    # (≈ 17.63°; the test's own constant, so it is not asserted on its own)
+    assert_allclose(tilt, np.degrees(np.arctan(r2 / (np.sqrt(6) + 2))), atol=1e-6)
 
 
 @pytest.mark.parametrize("cells", [20, 40])

@@ -12,17 +12,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from baker.formats import gltf_validate as vg
 from baker.formats.gltf_write import write_gltf
-from baker.formats.images import read_image, stored_values
+from baker.formats.images import decode_image, read_image, stored_values
 from baker.formats.write import write_textures
 from baker.package.asset import AssetPackage, CrackGraph, MaterialMaps, Texture
 from baker.pipeline.tangents import tangent_frames
 
-HAS_NODE = shutil.which("node") is not None
-needs_node = pytest.mark.skipif(not HAS_NODE, reason="Node.js (`node`) is not on PATH, so the "
-                                "Khronos glTF validator cannot run")
+# every validator test asks for the `gltf_validator` fixture (conftest: skips without Node
+# and npm, fails under CRACKBAKE_REQUIRE_ALL)
 #: float32 rounding of values in [0, 1] (TEXCOORD_0 is stored as float32)
 F32_ATOL = 1e-7
 TEX = 32                                   # texture size (texels)
@@ -141,7 +141,7 @@ EXTS = ("glb", "gltf")
 
 # --------------------------------------------------------------------------- validator
 
-@needs_node
+@pytest.mark.usefixtures("gltf_validator")
 @pytest.mark.parametrize("ext", EXTS)
 def test_khronos_validator_reports_no_error_and_no_warning(exported, ext):
     pkg, files = exported
@@ -153,7 +153,7 @@ def test_khronos_validator_reports_no_error_and_no_warning(exported, ext):
     assert len(images) == 3 and all(r["image"]["bits"] == 8 for r in images)
 
 
-@needs_node
+@pytest.mark.usefixtures("gltf_validator")
 def test_validator_reports_errors_of_a_broken_file(exported, tmp_path):
     """The harness is not a no-op: a wrong POSITION max is an error it reports."""
     _, files = exported
@@ -172,7 +172,6 @@ def test_validator_reports_errors_of_a_broken_file(exported, tmp_path):
 
 @pytest.mark.parametrize("ext", EXTS)
 def test_trimesh_reads_the_mesh_material_and_uv(exported, ext):
-    trimesh = pytest.importorskip("trimesh")
     pkg, files = exported
     path = files[ext][0]
     scene = trimesh.load(path, force="scene")
@@ -188,18 +187,20 @@ def test_trimesh_reads_the_mesh_material_and_uv(exported, ext):
                                rtol=0, atol=F32_ATOL)
     np.testing.assert_allclose(mesh.vertices[mesh.faces], pkg.positions[pkg.faces],
                                rtol=0, atol=1e-6)
-    # base colour resolvable: the texture the material names holds the source file's bytes
+    # every material slot resolves to its texture: the image it names holds the shipped
+    # file's bytes and decodes (OpenImageIO; trimesh would need Pillow, not a dependency)
+    # to the package's texels
     doc, buf = read_document(path)
-    pbr = doc["materials"][0]["pbrMetallicRoughness"]
-    src = doc["textures"][pbr["baseColorTexture"]["index"]]["source"]
-    assert image_bytes(doc, buf, path, src) == (path.parent / pkg.maps.base_color.file).read_bytes()
-    try:
-        import PIL  # noqa: F401  trimesh decodes textures with Pillow when installed
-    except ImportError:
-        pass
-    else:
-        assert material.baseColorTexture is not None
-        assert material.baseColorTexture.size == (TEX, TEX)
+    mat = doc["materials"][0]
+    slots = {"baseColorTexture": pkg.maps.base_color, "normalTexture": pkg.maps.normal,
+             "occlusionTexture": pkg.maps.orm,
+             "metallicRoughnessTexture": pkg.maps.orm}
+    for slot, t in slots.items():
+        ref = mat["pbrMetallicRoughness"].get(slot) or mat[slot]
+        data = image_bytes(doc, buf, path, doc["textures"][ref["index"]]["source"])
+        assert data == (path.parent / t.file).read_bytes(), slot
+        np.testing.assert_array_equal(decode_image(data, t.file),
+                                      stored_values(t.pixels, t.encoding), err_msg=slot)
 
 
 @pytest.mark.parametrize("ext", EXTS)
@@ -253,7 +254,6 @@ def test_crack_lines_primitive(exported, ext):
                                   pkg.cracks.edges)
     np.testing.assert_allclose(accessor_array(doc, buf, lines["attributes"]["TEXCOORD_0"]),
                                pkg.cracks.uv, rtol=0, atol=F32_ATOL)
-    trimesh = pytest.importorskip("trimesh")
     path3d = trimesh.load(files[ext][0], force="scene").geometry[f"{pkg.name}_cracks"]
     # trimesh 5.2 reads a LINES primitive as one polyline through all its vertices (it
     # ignores the indices), so only the vertices are comparable there
@@ -308,14 +308,17 @@ def test_bytes_are_deterministic(tmp_path, ext):
 
 # --------------------------------------------------------------------------- options
 
-@needs_node
-def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
+def directx_z_up_package() -> AssetPackage:
+    """The test package with a DirectX normal map, Z up, in centimetres, no height map."""
     pkg = make_package()
     maps = MaterialMaps(pkg.maps.base_color, pkg.maps.normal, pkg.maps.orm,
                         normal_green_down=True)
-    pkg = dataclasses.replace(pkg, maps=maps, up_axis="Z", meters_per_unit=0.01)
+    return dataclasses.replace(pkg, maps=maps, up_axis="Z", meters_per_unit=0.01)
+
+
+def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
+    pkg = directx_z_up_package()
     path = write(pkg, tmp_path / "out" / "slab.glb")[0]
-    assert_valid(path)
     doc, _ = read_document(path)
     assert doc["extras"]["crackbake"]["normal_green_down"] is True
     assert doc["materials"][0]["normalTexture"]["extras"] == {
@@ -324,7 +327,6 @@ def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
     for node in doc["nodes"]:
         assert node["scale"] == [0.01] * 3
         np.testing.assert_allclose(node["rotation"], [-np.sqrt(0.5), 0, 0, np.sqrt(0.5)])
-    trimesh = pytest.importorskip("trimesh")
     scene = trimesh.load(path, force="scene")
     world = scene.graph.get(pkg.name)[0]
     placed = trimesh.transform_points(pkg.positions, world)
@@ -333,27 +335,38 @@ def test_directx_normals_z_up_and_units_are_recorded(tmp_path):
                                atol=1e-9)
 
 
-@needs_node
+def big_package(k: int) -> AssetPackage:
+    """The test package without data maps and cracks, padded to ``k`` vertices, one face
+    using the last one."""
+    base = make_package(data_maps={}, cracks=CrackGraph())
+
+    def pad(a):
+        return np.concatenate([a, np.repeat(a[-1:], k - len(a), axis=0)])
+
+    faces = np.concatenate([base.faces, [[0, k - 1, 1]]])
+    return dataclasses.replace(base, positions=pad(base.positions), normals=pad(base.normals),
+                               tangents=pad(base.tangents), uv=pad(base.uv), faces=faces)
+
+
 def test_uint32_indices_above_uint16_range(tmp_path):
     """65 535 vertices still fit uint16 (max index 65 534, below the restart value);
     65 536 need uint32."""
-    base = make_package(data_maps={}, cracks=CrackGraph())
-    def pad(a, k):
-        return np.concatenate([a, np.repeat(a[-1:], k - len(a), axis=0)])
-
     for k, expect in ((65535, 5123), (65536, 5125)):
-        faces = np.concatenate([base.faces, [[0, k - 1, 1]]])
-        pkg = dataclasses.replace(base, positions=pad(base.positions, k),
-                                  normals=pad(base.normals, k), tangents=pad(base.tangents, k),
-                                  uv=pad(base.uv, k), faces=faces)
-        path = write(pkg, tmp_path / f"k{k}" / "big.glb")[0]
+        path = write(big_package(k), tmp_path / f"k{k}" / "big.glb")[0]
         doc, buf = read_document(path)
         prim = doc["meshes"][0]["primitives"][0]
         assert len(doc["meshes"]) == 1
         assert doc["accessors"][prim["indices"]]["componentType"] == expect
         assert accessor_array(doc, buf, prim["indices"]).max() == k - 1
-        if expect == 5125:
-            assert_valid(path)
+
+
+@pytest.mark.usefixtures("gltf_validator")
+@pytest.mark.parametrize("variant", ["directx-z-up", "uint32"])
+def test_option_variants_validate(tmp_path, variant):
+    """The Khronos validator accepts the DirectX / Z-up / centimetre variant and a uint32
+    index buffer (the checks of their content above run without the validator)."""
+    pkg = directx_z_up_package() if variant == "directx-z-up" else big_package(65536)
+    assert_valid(write(pkg, tmp_path / "out" / "slab.glb")[0])
 
 
 def test_textures_must_be_written_first(tmp_path):
