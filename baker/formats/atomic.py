@@ -74,23 +74,26 @@ def folder_via_temp(dest) -> Iterator[Path]:
     when the ``with`` block succeeds.
 
     A previous ``dest`` is first renamed aside (hidden) and removed after the swap, so
-    ``dest`` is never partial; on failure the temporary folder is removed and ``dest``
-    is left as it was.  Hidden names start with ``.<dest name>.`` so a clean-up (the
+    ``dest`` is never partial; on failure — in the block or in the swap itself — the
+    temporary folder is removed and ``dest`` is left as it was (renamed back if it was
+    already aside).  Hidden names start with ``.<dest name>.`` so a clean-up (the
     batch's, after a killed run) can find them.
     """
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
     os.chmod(work, 0o777 & ~_umask())  # mkdtemp's 0700 would stay on the published folder
+    old = None
     try:
         yield work
-        old = None
         if dest.exists():
             old = dest.parent / f".{dest.name}.old.{os.getpid()}.{secrets.token_hex(4)}"
             os.replace(dest, old)
         os.replace(work, dest)
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
+        if old is not None and old.exists() and not dest.exists():
+            os.replace(old, dest)   # the swap failed half-way: put the previous one back
         raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)

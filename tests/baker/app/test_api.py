@@ -64,20 +64,27 @@ def test_sources_arrays_path_and_builtin(tmp_path):
         bake_asset(42, "mud")
 
 
+def snapshot(folder) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
 def test_write_replaces_the_folder_only_when_complete(tmp_path, monkeypatch):
     baked = bake_asset(None, "mud", overrides=TINY)
     dest = tmp_path / "mud"
     first = write_asset(baked, dest, formats=("glb",))
-    before = sorted(os.listdir(dest))
+    before = snapshot(dest)
     assert first.folder == dest and "mud.glb" in before
 
     def broken(pkg, path):
         raise OSError("disk full (simulated)")
 
+    # a late failure: another bake of the same asset (other seed, other bytes) fails in its
+    # last writer, after the temporary folder holds its textures and its glb
     monkeypatch.setitem(write_mod.WRITERS, ".usda", broken)
+    other = bake_asset(None, "mud", overrides=TINY, seed=2)
     with pytest.raises(OSError, match="disk full"):
-        write_asset(baked, dest, formats=("glb", "usda"))
-    assert sorted(os.listdir(dest)) == before                  # the old folder, untouched
+        write_asset(other, dest, formats=("glb", "usda"))
+    assert snapshot(dest) == before                            # the old folder, byte for byte
     assert [p.name for p in tmp_path.iterdir()] == ["mud"]     # no temporary folder left
     monkeypatch.undo()
     again = write_asset(baked, dest, formats=("glb", "usda"), frames=2)

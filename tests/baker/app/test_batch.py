@@ -164,6 +164,41 @@ def test_sigkill_mid_run_then_rerun_completes(first):
     assert snapshot(out) == snap  # the corrupt entry never wrote anything
 
 
+def test_a_job_failing_in_its_exporter_keeps_the_previous_output(tmp_path, monkeypatch):
+    """A job that fails late — its glb writer raises after the job's temporary folder
+    holds the new textures — is reported with its one-line error, leaves no hidden folder
+    and the earlier good output of the same asset byte for byte; the next run re-bakes it."""
+    from baker.formats import write as write_mod
+
+    man = tmp_path / "batch.toml"
+
+    def manifest(resolution: int) -> str:
+        tiny = TINY.replace("resolution=64", f"resolution={resolution}")
+        return f'out = "out"\nformats = ["glb"]\n[[asset]]\npresets = ["mud"]\nset = {tiny}\n'
+
+    man.write_text(manifest(64))
+    assert run_batch(man).baked == 1
+    dest = tmp_path / "out" / "mud" / "mud"
+    before = snapshot(dest.parent)
+    real = write_mod.WRITERS[".glb"]
+
+    def broken(pkg, path):
+        assert path.parent.name.startswith(".mud."), "not writing into the temporary folder"
+        assert (path.parent / "mud_Normal.png").is_file()
+        raise OSError("disk full (simulated)")
+
+    monkeypatch.setitem(write_mod.WRITERS, ".glb", broken)
+    man.write_text(manifest(32))                 # a new hash: the job re-bakes
+    rep = run_batch(man)
+    assert (rep.baked, rep.failed) == (0, 1)
+    assert rep.entries[0]["error"] == "OSError: disk full (simulated)"
+    assert snapshot(dest.parent) == before
+    assert not hidden_dirs(tmp_path / "out")
+    monkeypatch.setitem(write_mod.WRITERS, ".glb", real)
+    rep = run_batch(man)
+    assert rep.baked == 1 and intact(dest) and snapshot(dest.parent) != before
+
+
 def test_manifest_errors_name_the_file_and_key(tmp_path):
     m = tmp_path / "m.toml"
     m.write_text('formats = ["fbx"]\n[[asset]]\npresets = ["mud"]\n')
