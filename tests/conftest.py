@@ -19,6 +19,7 @@ import zipfile
 from pathlib import Path
 from typing import TypeVar
 
+import numpy as np
 import pytest
 
 from baker.pipeline import raster
@@ -144,6 +145,21 @@ def assert_colour_tags(folder: Path) -> int:
         tags = set(png_chunks(data)) & COLOUR_CHUNKS
         assert tags == (SRGB_CHUNKS if base else set()), (where, sorted(tags))
     return len(pngs)
+
+
+def normal_height_agreement(normal: np.ndarray, height: np.ndarray, where: np.ndarray
+                            ) -> tuple[float, float]:
+    """(r_x, r_y): correlations, over the texels ``where`` that the map tilts, of a
+    tangent-space normal map's red and green (``normal`` (R, R, ≥3) in [0, 1]) with the
+    slopes of ``height`` (R, R) that an OpenGL map (docs/conventions.md, "normal green
+    channel") encodes there: n ∝ (−∂h/∂x, −∂h/∂y, 1), x = +u (image right), y = −v (up).
+    Both ≈ +0.5 for a correct +Y map; r_y < 0 for a DirectX map (or a flipped bitangent)."""
+    dh_drow, dh_dcol = np.gradient(height.astype(np.float64))
+    n = 2.0 * normal[..., :2].astype(np.float64) - 1.0
+    sel = where & (np.abs(n).sum(axis=-1) > 0.05)
+    r_x = np.corrcoef(n[..., 0][sel], -dh_dcol[sel])[0, 1]
+    r_y = np.corrcoef(n[..., 1][sel], dh_drow[sel])[0, 1]      # −∂h/∂y = +∂h/∂row
+    return float(r_x), float(r_y)
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_colour_tags, egl_or_skip, mud_passes, shared_mesh
+from conftest import (assert_colour_tags, egl_or_skip, mud_passes, normal_height_agreement,
+                      shared_mesh)
 
 from baker.formats import write as write_mod
 from baker.formats.gltf_read import read_gltf
@@ -70,6 +71,62 @@ def test_only_the_base_colour_png_is_tagged_srgb(tile_bake, tmp_path, profile):
     n_usdz = sum(n.endswith(".png") for n in zipfile.ZipFile(w.assets["usdz"]).namelist())
     assert n_files >= 11 and n_usdz >= 4
     assert assert_colour_tags(tmp_path) == n_files + 4 + n_usdz   # + the GLB's four slots
+
+
+def corner_signs(pos, normals, tangents, signs, faces, uv) -> tuple[float, float]:
+    """The smallest, over every face corner, of T · ∂P/∂a and (N × T)·sign · ∂P/∂b, both
+    normalised, where (a, b) are the columns of ``uv`` (the reader's own convention)."""
+    p, t = pos[faces].astype(np.float64), uv[faces].astype(np.float64)
+    E = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=1)
+    G = np.linalg.solve(np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=1), E)
+    G /= np.linalg.norm(G, axis=2, keepdims=True)
+    T = tangents[faces].astype(np.float64)
+    B = np.cross(normals[faces], T) * signs[faces][..., None]
+    return (float(np.einsum("mkd,md->mk", T, G[:, 0]).min()),
+            float(np.einsum("mkd,md->mk", B, G[:, 1]).min()))
+
+
+def test_exported_tangent_frames_have_the_readers_sign(tile_bake, tmp_path):
+    """docs/conventions.md, "tangent basis", as each reader sees the files: glTF's TANGENT
+    points along +u and cross(NORMAL, TANGENT)·w along −v (image up, where a +Y green
+    points); USD's primvars:tangents along +s and cross(normals, tangents)·tangentSigns
+    along +t.  The tile is flat, so both are exact."""
+    from pxr import Usd, UsdGeom
+
+    w = write_package(gather(tile_bake), tmp_path, ("glb", "usda"))
+    g = read_gltf(w.assets["glb"])
+    a = g.doc["meshes"][0]["primitives"][0]["attributes"]
+    tan = g.accessor(a["TANGENT"])
+    uv = g.accessor(a["TEXCOORD_0"])
+    faces = g.accessor(g.doc["meshes"][0]["primitives"][0]["indices"]).reshape(-1, 3)
+    along_u, along_up = corner_signs(g.accessor(a["POSITION"]), g.accessor(a["NORMAL"]),
+                                     tan[:, :3], tan[:, 3], faces, uv * [1, -1])
+    assert along_u > 0.999 and along_up > 0.999, (along_u, along_up)
+
+    stage = Usd.Stage.Open(str(w.assets["usda"]))
+    mesh = next(UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    pv = UsdGeom.PrimvarsAPI(mesh)
+    along_s, along_t = corner_signs(
+        np.array(mesh.GetPointsAttr().Get()), np.array(mesh.GetNormalsAttr().Get()),
+        np.array(pv.GetPrimvar("tangents").Get()), np.array(pv.GetPrimvar("tangentSigns").Get()),
+        np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3),
+        np.array(pv.GetPrimvar("st").Get()))
+    assert along_s > 0.999 and along_t > 0.999, (along_s, along_t)
+
+
+@pytest.mark.parametrize("profile, green", [("khronos", 1), ("unreal", -1)])
+def test_shipped_normal_map_green_has_the_profiles_absolute_sign(tile_bake, tmp_path,
+                                                                 profile, green):
+    """The normal PNG a profile ships tilts with the shipped height map's slopes: +Y green
+    (OpenGL, khronos) correlates with the slope up the image, −Y (DirectX, unreal) against
+    it; red follows +u in both."""
+    pkg = gather(tile_bake, profile=profile)
+    write_package(pkg, tmp_path, ("glb",))
+    normal = read_image(tmp_path / pkg.maps.normal.file)[0]
+    height = read_image(tmp_path / pkg.maps.height.file)[0][..., 0]     # offset + x·scale
+    assert pkg.maps.height_scale > 0
+    r_x, r_y = normal_height_agreement(normal, height, tile_bake.coverage > 0.999)
+    assert r_x > 0.3 and green * r_y > 0.3, (r_x, r_y)
 
 
 def test_same_package_same_bytes(tile_bake, tmp_path):
