@@ -91,55 +91,66 @@ def test_impact_radial_cracks_before_concentric():
     assert conc_late > 0.3 and conc_late > conc_early + 0.25
 
 
+#: Seeds of the seed-aggregated claims (≥ 10 where one run is noisy).
+SEEDS = tuple(range(1, 11))
+
+
+def base_end_angles(res) -> np.ndarray:
+    """Angle (degrees) between the surface normal of the base z = 0 and the last few
+    edges of every crack chain that ends on it (0° = perpendicular to the base)."""
+    P = res.positions
+    out = []
+    for path in crack_chains(res):
+        for ends in (path, path[::-1]):
+            if P[ends[-1], 2] < 1e-9:  # this crack ends on the base
+                k = min(3, len(ends) - 1)
+                d = P[ends[-1]] - P[ends[-1 - k]]
+                out.append(np.degrees(np.arccos(min(1.0, abs(d[2]) / np.linalg.norm(d)))))
+    return np.array(out)
+
+
 def test_cracks_meet_a_fixed_boundary_at_right_angles():
-    """§4.1, Fig. 5: a glaze fixed at the base of a cup — cracks that reach the fixed base
-    meet it close to perpendicular more often than not (and reach it more often than
-    they reach the same boundary left free)."""
-    stats = {}
+    """§4.1, Fig. 5: a glaze fixed at the base of a cup.  Over eight seeds the crack ends
+    on the fixed base lie within 30° of perpendicular far more often than the 1/3 an
+    isotropic pattern gives there (line directions uniform in the tangent plane), and
+    cracks reach the base more often fixed than free (measured: 54 ends, 93 % within
+    30°, ≈ 9 binomial standard errors above 1/3; 18 ends on the free base)."""
+    ends = {}
     for fixed in (True, False):
         angles = []
-        for seed in (1, 2):
+        for seed in SEEDS[:8]:
             pos, faces = primitives.cylinder(64, 48, rng=seed)
             mesh = CrackMesh(pos, faces, fixed=(pos[:, 2] < 1e-9) if fixed else None)
             res = simulate(mesh, SimParams(), [UniformShrinkage(1.0, jitter=0.05)], seed=seed)
-            P = res.positions
-            for path in crack_chains(res):
-                for ends in (path, path[::-1]):
-                    if P[ends[-1], 2] < 1e-9:  # this crack ends on the base
-                        k = min(3, len(ends) - 1)
-                        d = P[ends[-1]] - P[ends[-1 - k]]
-                        angles.append(np.degrees(np.arccos(min(1.0, abs(d[2]) / np.linalg.norm(d)))))
-        stats[fixed] = np.array(angles)
-    fixed_angles = stats[True]
-    assert fixed_angles.size >= 10
-    assert np.mean(fixed_angles < 30) > 0.6, "cracks should meet the fixed base perpendicularly"
-    assert fixed_angles.size > stats[False].size
+            angles.append(base_end_angles(res))
+        ends[fixed] = np.concatenate(angles)
+    a = ends[True]
+    n, share, iso = a.size, float(np.mean(a < 30.0)), 1.0 / 3.0
+    assert n >= 35, n
+    assert share >= 0.75, share
+    assert (share - iso) / np.sqrt(iso * (1 - iso) / n) > 5.0, (share, n)
+    assert n > 1.8 * ends[False].size, (n, ends[False].size)
 
 
-def _windowed_path_chord(res, k=4) -> float:
-    """Mean path length / chord over every run of k consecutive crack edges."""
-    P = res.positions
-    vals = []
-    for path in crack_chains(res):
-        pts = P[path]
-        L = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        for i in range(len(path) - k):
-            chord = np.linalg.norm(pts[i + k] - pts[i])
-            if chord > 0:
-                vals.append(L[i:i + k].sum() / chord)
-    return float(np.mean(vals))
+def test_lower_alpha_gives_more_jagged_cracks():
+    """Eq. 14, Figs. 11–12: α = 0.5 carries less of a node's excess to the new tips than
+    α = 0.85, so its cracks turn more per unit length (sim.network.turning_rate), on the
+    same input and seed.  Seed-aggregated, with a margin: mean ratio ≥ 1.1 over ten seeds
+    and at least 8 of the 10 (measured 1.20, 10 of 10; over seeds 1–20: 1.17, 19 of 20)."""
+    from sim import network as nw
 
-
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_higher_alpha_gives_straighter_cracks(seed):
-    """Eq. 14, Figs. 11–12: α = 0.85 propagates cracks straighter than α = 0.5 (lower
-    path/chord ratio), on the same input and seed."""
-    ratio = {}
-    for alpha in (0.5, 0.85):
-        res = simulate(plane_mesh(seed=seed), SimParams(alpha=alpha, toughness=0.8),
-                       [UniformShrinkage(1.0, jitter=0.05)], seed=seed)
-        ratio[alpha] = _windowed_path_chord(res)
-    assert ratio[0.85] < ratio[0.5]
+    ratios = []
+    for seed in SEEDS:
+        rate = {}
+        for alpha in (0.5, 0.85):
+            res = simulate(plane_mesh(seed=seed), SimParams(alpha=alpha, toughness=0.8),
+                           [UniformShrinkage(1.0, jitter=0.05)], seed=seed)
+            points, edges = nw.crack_graph(res)
+            rate[alpha] = nw.turning_rate(points, nw.chains(edges))
+        ratios.append(rate[0.5] / rate[0.85])
+    ratios = np.array(ratios)
+    assert ratios.mean() >= 1.1, ratios
+    assert np.sum(ratios > 1.0) >= 8, ratios
 
 
 def test_curvature_scaling_concentrates_cracks_where_curved():
