@@ -1,6 +1,6 @@
 """Presets (baker.app.presets): every built-in preset loads, round-trips through TOML, merges
 with ``extends``, rejects bad files with errors naming the file and key, takes overrides,
-and bakes end to end at a tiny size with a non-empty crack mask."""
+and (test_preset_claims.py) bakes end to end into the pattern it is named for."""
 
 from __future__ import annotations
 
@@ -22,7 +22,6 @@ from baker.app.presets import (
 BUILTIN = ["mud", "mud-jagged", "mud-curled", "crackle-glaze", "crackle-glass",
            "glass-impact", "wood-grain", "wood-rings", "curvature-bias", "curvature-density",
            "image-stress"]
-TINY = ["bake.resolution=64", "bake.sim_triangles=1500", "bake.supersample=1"]
 
 
 def test_list_presets_names_every_builtin_with_a_description():
@@ -196,16 +195,6 @@ def test_bad_override_errors(item, key):
     with pytest.raises(PresetError) as info:
         apply_overrides("mud", [item])
     assert "presets/mud.toml" in str(info.value) and f": {key}" in str(info.value)
-
-
-@pytest.mark.parametrize("name", BUILTIN)
-def test_every_preset_bakes_at_a_tiny_size(gl, name):
-    from baker.app.api import bake_asset
-
-    res = bake_asset(None, name, overrides=TINY, seed=1).result
-    assert res.sim.crack_roots.shape[0] > 0 and res.name == name
-    mask = res.maps["crack_mask"].texels
-    assert mask.shape[:2] == (64, 64) and mask.max() > 0.5 and mask.mean() > 0.001
 
 
 def test_image_stress_first_pass_cracks_the_dark_letters(tmp_path):
