@@ -74,19 +74,6 @@ def shared_mesh(name: str) -> Path:
                    f"{path} is absent (../shared/meshes is not in a fresh clone)")
 
 
-def validator_or_skip() -> Path:
-    """The Khronos glTF validator's package folder, installed into the user cache on first
-    use; skip (fail under CRACKBAKE_REQUIRE_ALL) when Node is missing, or npm when it must
-    install, or the install fails, with the validator's own one-line reason."""
-    from baker.formats.gltf_validate import ValidatorUnavailable, find_validator
-
-    require_tool("node", "the Khronos glTF validator runs on Node.js")
-    try:
-        return find_validator()
-    except ValidatorUnavailable as exc:
-        return require(None, str(exc))
-
-
 #: PNG chunks that say how to read the values as colour (docs/conventions.md, "colour spaces").
 COLOUR_CHUNKS = frozenset({"sRGB", "gAMA", "cHRM", "iCCP"})
 #: What an sRGB-tagged PNG carries (OpenImageIO 3.2, baker/formats/images.py).
@@ -117,7 +104,8 @@ def _glb_images(data: bytes) -> dict[str, bytes]:
                  "metallicRoughnessTexture"):
         img = doc["images"][doc["textures"][slots[slot]["index"]]["source"]]
         view = doc["bufferViews"][img["bufferView"]]
-        out[slot] = binary[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]
+        start = view.get("byteOffset", 0)
+        out[slot] = binary[start:start + view["byteLength"]]
     return out
 
 
@@ -177,8 +165,16 @@ def meshes() -> Path:
 
 @pytest.fixture(scope="session")
 def gltf_validator() -> Path:
-    """The Khronos glTF validator (:func:`validator_or_skip`)."""
-    return validator_or_skip()
+    """The Khronos glTF validator's package folder, installed into the user cache on first
+    use; skips (fails under CRACKBAKE_REQUIRE_ALL) when Node is missing, or npm when it
+    must install, or the install fails, with the validator's own one-line reason."""
+    from baker.formats.gltf_validate import ValidatorUnavailable, find_validator
+
+    require_tool("node", "the Khronos glTF validator runs on Node.js")
+    try:
+        return find_validator()
+    except ValidatorUnavailable as exc:
+        return require(None, str(exc))
 
 
 def mud_passes():

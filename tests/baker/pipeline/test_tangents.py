@@ -20,12 +20,15 @@ QUAD_FACES = np.array([[0, 1, 2], [0, 2, 3]])
 GLTF_UV = np.column_stack([QUAD[:, 0] + 0.5, 0.5 - QUAD[:, 1]])
 
 
+U, V = GLTF_UV[:, 0], GLTF_UV[:, 1]
+
+
 @pytest.mark.parametrize("uv, T, B, w", [
-    (GLTF_UV, [1, 0, 0], [0, 1, 0], 1.0),                                  # as glTF maps it
-    (np.column_stack([1 - GLTF_UV[:, 0], GLTF_UV[:, 1]]), [-1, 0, 0], [0, 1, 0], -1.0),  # u mirrored
-    (np.column_stack([GLTF_UV[:, 0], 1 - GLTF_UV[:, 1]]), [1, 0, 0], [0, -1, 0], -1.0),  # v mirrored
-    (GLTF_UV[:, ::-1], [0, -1, 0], [-1, 0, 0], -1.0),                        # transposed
-    (np.column_stack([GLTF_UV[:, 1], 1 - GLTF_UV[:, 0]]), [0, -1, 0], [1, 0, 0], 1.0),  # rotated
+    (GLTF_UV, [1, 0, 0], [0, 1, 0], 1.0),                             # as glTF maps it
+    (np.column_stack([1 - U, V]), [-1, 0, 0], [0, 1, 0], -1.0),       # u mirrored
+    (np.column_stack([U, 1 - V]), [1, 0, 0], [0, -1, 0], -1.0),       # v mirrored
+    (np.column_stack([V, U]), [0, -1, 0], [-1, 0, 0], -1.0),          # transposed
+    (np.column_stack([V, 1 - U]), [0, -1, 0], [1, 0, 0], 1.0),        # rotated a quarter turn
 ], ids=["gltf", "u-mirrored", "v-mirrored", "transposed", "rotated"])
 def test_frames_of_a_plus_z_quad(uv, T, B, w):
     fr = tangent_frames(QUAD, QUAD_FACES, uv)
@@ -43,8 +46,7 @@ def test_a_mirrored_island_beside_a_plain_one():
     w = +1 on the first, −1 on the second, B = +y on both."""
     pos = np.concatenate([QUAD, QUAD + [1.0, 0.0, 0.0]])
     faces = np.concatenate([QUAD_FACES, QUAD_FACES + 4])
-    mirrored = np.column_stack([1.0 - 0.5 * GLTF_UV[:, 0], GLTF_UV[:, 1]])
-    uv = np.concatenate([np.column_stack([0.5 * GLTF_UV[:, 0], GLTF_UV[:, 1]]), mirrored])
+    uv = np.concatenate([np.column_stack([0.5 * U, V]), np.column_stack([1.0 - 0.5 * U, V])])
     fr = tangent_frames(pos, faces, uv)
     np.testing.assert_array_equal(fr.tangents[:, 3], [1, 1, 1, 1, -1, -1, -1, -1])
     np.testing.assert_allclose(fr.tangents[:4, :3], np.tile([1, 0, 0], (4, 1)), atol=1e-12)
