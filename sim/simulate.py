@@ -22,7 +22,15 @@ several failing nodes at once and re-evaluates once.  A round takes, in decreasi
 
 and then relaxes ``relax_time_per_event`` × (number of events) so that the relaxation
 per event matches the paper's.  ``max_cracks_per_round = 1`` restores the paper's
-one-crack-per-evaluation loop; the tests show both give similar crack statistics.
+one-crack-per-evaluation loop.  The rounds are a measured departure: a round's nodes crack
+on a stress field the others' cracks have not relieved yet, so they make more cracks —
+against the paper's loop on the mud plane (means over seeds, ``tools/bench_rounds.py``)
++19–28 % crack length, +14–25 % events, +18–43 % cells (1,900–20,900 triangles), at
+a third to a half of its time.  ``round_band = 0.85`` brings that to +0–3 %, +0–4 %,
+−5–+7 % at about half the paper loop's time; it is not the default because the bonded
+glaze's crackle network depends on the rounds: with the paper's loop its cracks run in
+hoops (m2 of the angle to the cup's axis 0.34, 0.28 at band 0.85, 0.06 at 0.5).
+``tests/sim/test_simulate.py`` pins the bias.
 
 Relaxation time and resolution (see :mod:`sim.relax`).  Δt is dimensionless and does
 not depend on element size or mesh scale; relief spreads about one element ring per unit

@@ -146,19 +146,22 @@ def test_stress_rate_keeps_cracking_until_a_limit():
     assert res.crack_time.min() > 0.95 / 0.5 * 0.9  # nothing before the tension reaches τ
 
 
-def test_one_crack_per_round_matches_parallel_statistics():
-    """The paper's one-crack-per-evaluation loop and the multi-crack rounds give similar
-    crack length, events and cell counts on the same inputs and seeds (means of 3)."""
-    stats = {}
-    for mode, kw in (("seq", {"max_cracks_per_round": 1}), ("par", {})):
-        runs = [run(cells=30, seed=s, **kw)[1] for s in (1, 2, 3)]
-        stats[mode] = (np.mean([r.crack_length() for r in runs]),
-                       np.mean([r.n_events for r in runs]),
-                       np.mean([cell_count(r) for r in runs]))
-    (ls, es, cs), (lp, ep, cp) = stats["seq"], stats["par"]
-    assert lp == pytest.approx(ls, rel=0.25)
-    assert ep == pytest.approx(es, rel=0.25)
-    assert cp == pytest.approx(cs, rel=0.5)
+def test_rounds_bias_against_the_paper_loop_is_the_documented_one():
+    """The multi-crack rounds against the paper's one-crack-per-evaluation loop (§3.1) on
+    the same planes and seeds, pooled over 12 seeds at 1,900 triangles: the rounds make
+    more cracks, by the amount the README's parameter table and docs/simulation.md state
+    (measured +18.6 % crack length, +15.0 % events, +17.5 % cells), ± 7 points; and
+    ``round_band = 0.85`` is nearly unbiased (+3.3 %, +0.1 %, −5.3 %)."""
+    def means(**kw):
+        runs = [run(cells=30, seed=s, **kw)[1] for s in range(1, 13)]
+        return np.mean([(r.crack_length(), r.n_events, cell_count(r)) for r in runs], axis=0)
+
+    paper = means(max_cracks_per_round=1)
+    length, events, cells = means() / paper
+    assert 1.11 <= length <= 1.26 and 1.08 <= events <= 1.22, (length, events)
+    assert 1.05 <= cells <= 1.30, cells
+    narrow = means(round_band=0.85) / paper
+    assert np.all(np.abs(narrow - 1) <= [0.08, 0.08, 0.12]), narrow
 
 
 def test_alpha_above_one_rejected():

@@ -30,7 +30,8 @@ def figures(out: str) -> dict[str, str]:
 
 def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
-        "bench_sim.py", "bench_bake.py", "bench_raster.py", "bench_tiers.py", "claims.py",
+        "bench_sim.py", "bench_bake.py", "bench_raster.py", "bench_rounds.py", "bench_tiers.py",
+        "claims.py",
         "gallery.py", "make_preset_images.py"}, "a new tool needs a smoke test here"
 
 
@@ -49,6 +50,11 @@ def test_bench_bake_quick():
 def test_bench_raster_quick():
     f = figures(run("bench_raster.py", "--quick", "--repeat", "1"))
     assert "renderer" in f and any(k.startswith("raster_") for k in f)
+
+
+def test_bench_rounds_quick():
+    f = figures(run("bench_rounds.py", "--cells", "8", "--seeds", "1", "--bands", "0.85"))
+    assert float(f["paper_loop_s"]) > 0 and float(f["band_85_length_ratio"]) > 0
 
 
 def test_bench_tiers_quick():
