@@ -70,7 +70,8 @@ def _uv_jacobians(L: OutputMesh) -> np.ndarray:
 
 def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarray,
                       curl_height: np.ndarray, walls: Walls | None,
-                      normal_sign: float = 1.0) -> Drawable:
+                      normal_sign: float = 1.0,
+                      shading_normals: np.ndarray | None = None) -> Drawable:
     """Per-corner UVs and attributes of the cracked surface and its walls.
 
     Parameters
@@ -81,6 +82,16 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     curl_height : (N,) curl lift per S vertex (0 without curling).
     walls : side walls, or None (thin-line cracks: nothing is widened).
     normal_sign : +1 for OpenGL (+Y) normal maps, −1 for DirectX (−Y).
+    shading_normals : (N, 3) the smooth surface's normal at each S vertex (the input's
+        interpolated normal at the lifted point, :func:`baker.pipeline.lift.shading_normals`),
+        or None when L is the input: then L's own interpolated normal is the base.
+
+    The normal of the cracked geometry is baked relative to the smooth surface: at each
+    S corner the rotation taking S's uncracked (flat-faceted) vertex normal onto the
+    smooth normal is applied to the cracked surface's normal and to the walls' normals,
+    so away from cracks the map holds the smooth surface (flat where it is L itself, the
+    input's detail over L where L was simplified) and near them what widening, curling
+    and the walls changed.
     """
     faces = res.faces
     M = faces.shape[0]
@@ -101,7 +112,18 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     Tn, Bn, Nn = interp(fr.tangents[:, :3]), interp(fr.bitangents), interp(fr.normals)
     pL = np.einsum("mkj,mjd->mkd", bary, L.positions[L.faces[lf]])
     detail = np.einsum("mkd,mkd->mk", P0[faces] - pL, Nn)
-    n_world = vertex_normals(surface_positions, faces)[faces]  # (M, 3, 3); cracks stay sharp
+    # the base: the smooth surface's normal at each corner, and the rotation onto it
+    # from S's own uncracked normal (S is flat inside each L face: its facets must not show)
+    if shading_normals is None:
+        smooth = Nn / np.maximum(np.linalg.norm(Nn, axis=-1, keepdims=True), 1e-300)
+    else:
+        smooth = np.asarray(shading_normals, np.float64)[faces]
+    n0 = vertex_normals(P0, faces)
+    flat = n0[faces]  # (M, 3, 3) S before cracking
+    # widening slides vertices along the surface, which must not tilt it (sliding across
+    # L's creases would); what tilts the surface is the curl's lift along the normal
+    lifted = P0 + np.asarray(curl_height, np.float64)[:, None] * n0
+    n_world = rotate_onto(vertex_normals(lifted, faces)[faces], flat, smooth)
 
     age_norm = crack_ages(res)  # walls carry their own edge's; the surface 0
     cells = cell_values(post.cells(res))
@@ -114,15 +136,39 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
     if walls is not None and walls.faces.shape[0]:
         wuv, wat = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells,
-                          normal_sign)
+                          normal_sign, (flat, smooth))
         uvs.append(wuv)
         attrs.append(wat)
     return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32))
 
 
+def rotate_onto(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``v`` (…, 3) rotated by the smallest rotation taking unit ``a`` onto unit ``b``
+    (Rodrigues: R v = v + w × v + w × (w × v) / (1 + a·b), w = a × b); rows where a and
+    b are opposite (a fold) or ``a`` is zero are returned as ``b``."""
+    w = np.cross(a, b)
+    c = np.einsum("...d,...d->...", a, b)[..., None]
+    ok = c > -1.0 + 1e-9
+    wv = np.cross(w, v)
+    out = v + wv + np.cross(w, wv) / np.where(ok, 1.0 + c, 1.0)
+    return np.where(ok & (np.linalg.norm(a, axis=-1, keepdims=True) > 0), out, b)
+
+
 def _tangent_space(n, T, B, N, sign):
-    ts = np.stack([np.einsum("...d,...d->...", n, T), sign * np.einsum("...d,...d->...", n, B),
-                   np.einsum("...d,...d->...", n, N)], axis=-1)
+    """Tangent-space components (x, ±y, z) of world normals ``n`` (…, 3) in the frames
+    (T, B, N) interpolated at the corners (not orthonormal there): the solution of
+    n = x T + y B + z N, which is how a renderer rebuilds the normal from the map and its
+    interpolated frame, so a map of (0, 0, 1) shades exactly with the interpolated normal.
+    Where the frame is near-singular, the projections (n·T, n·B, n·N) instead."""
+    M = np.stack([T, B, N], axis=-1)  # columns T, B, N
+    det = np.linalg.det(M)
+    ok = np.abs(det) > 1e-6 * np.prod(np.linalg.norm(M, axis=-2), axis=-1)
+    Ms = np.where(ok[..., None, None], M, np.eye(3))
+    x = np.linalg.solve(Ms, n[..., None])[..., 0]
+    proj = np.stack([np.einsum("...d,...d->...", n, T), np.einsum("...d,...d->...", n, B),
+                     np.einsum("...d,...d->...", n, N)], axis=-1)
+    ts = np.where(ok[..., None], x, proj)
+    ts[..., 1] *= sign
     return ts / np.maximum(np.linalg.norm(ts, axis=-1, keepdims=True), 1e-12)
 
 
@@ -143,10 +189,11 @@ def side_faces(res: SimResult) -> np.ndarray:
     return out
 
 
-def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign):
+def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, base):
     """UVs and attributes of wall triangles, each mapped through the surface face on its
     side of the crack: rims at that face's displaced corner UVs, bottoms at its original
-    (crack-line) UVs."""
+    (crack-line) UVs; their normals rotated with that face's corner from S's flat normal
+    onto the smooth one (``base`` = (flat, smooth), (M, 3, 3) each)."""
     sf = side_faces(res)
     f = sf[walls.face_edge, walls.face_side]  # (W,)
     keep = f >= 0
@@ -167,7 +214,9 @@ def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign):
     wat = np.zeros((W, 3, N_CHANNELS), np.float32)
     wat[..., CH_MASK] = 1.0
     wat[..., CH_DEPTH] = walls.depth[wf]
-    wat[..., CH_NX:CH_NZ + 1] = _tangent_space(np.repeat(fn[:, None], 3, axis=1),
+    flat, smooth = base
+    fn = rotate_onto(np.repeat(fn[:, None], 3, axis=1), flat[rows, corner], smooth[rows, corner])
+    wat[..., CH_NX:CH_NZ + 1] = _tangent_space(fn,
                                                Tn[rows, corner], Bn[rows, corner],
                                                Nn[rows, corner], sign)
     wat[..., CH_CURL] = np.where(rim, curl_height[np.maximum(src, 0)], 0.0)

@@ -26,6 +26,7 @@ from sim import SimResult
 
 from . import pad, raster
 from .assembly import crack_lines, surface_and_walls
+from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
 from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, BakedMap, finish_maps
 from .output_mesh import OutputMesh, output_mesh
@@ -117,8 +118,10 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     stage("rasterize")
     t = time.perf_counter()
     sign = 1.0 if settings.normal_convention == "opengl" else -1.0
+    # the smooth surface S stands for: the input's interpolated normals where S was lifted
+    smooth = shading_normals(res.positions, mesh.positions, mesh.faces) if simplified else None
     draw = surface_and_walls(L, res, cracked.positions, cracked.curl_height, cracked.walls,
-                             sign)
+                             sign, smooth)
     timings["assemble"] = time.perf_counter() - t
     t = time.perf_counter()
     ras = raster.rasterize(draw.uv, draw.attributes, draw.faces, settings.resolution,

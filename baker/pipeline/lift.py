@@ -37,6 +37,56 @@ def lift(S, input_positions, input_faces) -> np.ndarray:
     return closest
 
 
+def shading_normals(points, input_positions, input_faces) -> np.ndarray:
+    """The input's interpolated (smooth-shading) normal at the closest input point of
+    each query: what the surface looks like at a lifted S vertex, the base of the
+    tangent-space bake (docs/baker.md, "normals and tangents").
+
+    The input's vertex normals are area-weighted and shared by vertices at the same
+    position (UV seams split vertices, they do not crease the shading); they are
+    interpolated with the barycentric coordinates of the closest point in its face.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like of float — queries (e.g. S's vertices).
+    input_positions : (P, 3); input_faces : (Q, 3) — the input mesh.
+
+    Returns
+    -------
+    (n, 3) float64 unit normals.
+    """
+    from sim.post import vertex_normals
+
+    V = np.asarray(input_positions, dtype=np.float64)
+    Fc = np.asarray(input_faces, dtype=np.int64)
+    closest, face, _ = closest_points(points, V, Fc)
+    _, group = np.unique(V, axis=0, return_inverse=True)
+    vn = vertex_normals(V, Fc, group.ravel())
+    T = V[Fc[face]]
+    b = barycentric(closest, T[:, 0], T[:, 1], T[:, 2])
+    n = np.einsum("nk,nkd->nd", b, vn[Fc[face]])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    # a corner whose normals cancel (a fold): that face's own normal
+    fn = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    return np.where(ln > 1e-9, n / np.maximum(ln, 1e-300), fn)
+
+
+def barycentric(p, a, b, c) -> np.ndarray:
+    """(K, 3) barycentric coordinates of points ``p`` in triangles (a, b, c), all (K, 3)
+    (of the projection onto the triangle's plane; non-degenerate triangles)."""
+    v0, v1, v2 = b - a, c - a, p - a
+    d00 = np.einsum("ij,ij->i", v0, v0)
+    d01 = np.einsum("ij,ij->i", v0, v1)
+    d11 = np.einsum("ij,ij->i", v1, v1)
+    d20 = np.einsum("ij,ij->i", v2, v0)
+    d21 = np.einsum("ij,ij->i", v2, v1)
+    den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.column_stack([1.0 - v - w, v, w])
+
+
 def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact closest points of a triangle mesh to query points.
 

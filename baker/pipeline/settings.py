@@ -35,6 +35,8 @@ class BakeSettings:
     wall_depth : crack depth below the surface where the gap is widest, × h (narrower
         gaps are shallower in proportion, so grooves close at crack tips).
     curl_lift, curl_falloff, curl_rings : curling of crack rims (Fig. 13); lift 0 = none.
+    curl_smooth : smoothing steps of the curl heights over S's edges (``sim.post.curl``'s
+        ``smooth``): smooth rims instead of the ring rule's per-vertex speckle.
     finish : finish cracks after the simulation (§5).
     ao_strength, ao_radius_px : ambient occlusion darkening from crack depth.
     padding_px : edge padding beyond islands, None = :func:`baker.pipeline.pad.padding_for`.
@@ -56,6 +58,7 @@ class BakeSettings:
     curl_lift: float = param(0.0, ge=0)
     curl_falloff: float = param(0.5, ge=0, le=1)
     curl_rings: int = param(3, ge=0)
+    curl_smooth: int = param(3, ge=0)
     finish: bool = True
     ao_strength: float = param(0.6, ge=0, le=1)
     ao_radius_px: float = param(3.0, ge=0)

@@ -91,6 +91,7 @@ def post_process(res: SimResult, settings: BakeSettings, h: float) -> CrackedSur
                             proportional=True)
     surface, curl_h = wid.positions, np.zeros(res.positions.shape[0])
     if settings.curl_lift > 0:
-        c = post.curl(res, wid, settings.curl_lift, settings.curl_falloff, settings.curl_rings)
+        c = post.curl(res, wid, settings.curl_lift, settings.curl_falloff, settings.curl_rings,
+                      settings.curl_smooth)
         surface, curl_h = c.positions, c.height
     return CrackedSurface(surface, curl_h, walls, post.crack_openings(res, wid.positions))

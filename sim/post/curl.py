@@ -12,6 +12,14 @@ vertex not in an earlier ring with a neighbour in ring ``k − 1``; it is lifted
 The neighbourhood is the edge graph of the cracked mesh, in which the two sides of a crack
 are different vertices, so a lift never crosses a crack.  The paper does not give the
 propagation rule; this geometric decay per ring is our choice.
+
+The ring rule is blocky on an irregular mesh: the rim heights follow each vertex's own
+displacement and the ring of a vertex its hop count, so the lifted field is speckled
+along the rims (a baked curl or height map shows it).  ``smooth`` > 0 then averages the
+heights with their neighbours on the same graph (``smooth`` Jacobi steps
+h ← ½ h + ½ mean of the neighbours), which keeps them in [0, max], never crosses a
+crack, and spreads the lift by at most ``smooth`` more rings; our choice too, for
+smooth rims (the baker uses it).
 """
 
 from __future__ import annotations
@@ -48,7 +56,7 @@ def vertex_edges(faces: np.ndarray) -> np.ndarray:
 
 
 def curl(result: SimResult, widened: Widened, lift: float = 0.5, falloff: float = 0.5,
-         rings: int = 3) -> Curl:
+         rings: int = 3, smooth: int = 0) -> Curl:
     """Lift crack rims and their neighbourhood along the normal (§5, Fig. 13).
 
     Parameters
@@ -59,6 +67,8 @@ def curl(result: SimResult, widened: Widened, lift: float = 0.5, falloff: float 
     lift : float ≥ 0 — rim height as a fraction of ``|widened.displacement|``.
     falloff : float in [0, 1] — height ratio from one ring to the next.
     rings : int ≥ 0 — number of rings beyond the rim that are lifted.
+    smooth : int ≥ 0 — Jacobi smoothing steps of the heights over the cracked mesh's
+        edges (module notes; 0: the ring rule as it is).
 
     Returns
     -------
@@ -81,6 +91,8 @@ def curl(result: SimResult, widened: Widened, lift: float = 0.5, falloff: float 
     if int(rings) != rings or rings < 0:
         raise ValueError(f"rings: expected an integer ≥ 0, got {rings!r}")
     rings = int(rings)
+    if int(smooth) != smooth or smooth < 0:
+        raise ValueError(f"smooth: expected an integer ≥ 0, got {smooth!r}")
 
     ring = -np.ones(N, np.int64)
     height = np.zeros(N)
@@ -99,5 +111,21 @@ def curl(result: SimResult, widened: Widened, lift: float = 0.5, falloff: float 
             new = np.unique(dst[sel])
             np.maximum.at(height, dst[sel], falloff * height[src[sel]])
             ring[new] = k
+    if smooth and rim.size:
+        height = smooth_on_edges(height, vertex_edges(result.faces), int(smooth))
     n = vertex_normals(pos, result.faces)
     return Curl(positions=pos + height[:, None] * n, height=height, ring=ring)
+
+
+def smooth_on_edges(values: np.ndarray, edges: np.ndarray, steps: int) -> np.ndarray:
+    """``steps`` Jacobi steps v ← ½ v + ½ (mean of the edge neighbours) of a per-vertex
+    field (N,) over undirected ``edges`` (U, 2); isolated vertices keep their value."""
+    v = np.asarray(values, np.float64).copy()
+    src = np.concatenate([edges[:, 0], edges[:, 1]])
+    dst = np.concatenate([edges[:, 1], edges[:, 0]])
+    deg = np.bincount(dst, minlength=v.size).astype(np.float64)
+    has = deg > 0
+    for _ in range(steps):
+        acc = np.bincount(dst, weights=v[src], minlength=v.size)
+        v = np.where(has, 0.5 * v + 0.5 * acc / np.maximum(deg, 1.0), v)
+    return v

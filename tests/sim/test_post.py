@@ -308,6 +308,32 @@ def test_curl_never_crosses_a_crack(mud, wide):
     np.testing.assert_array_equal(c.height[~keep], 0.0)
 
 
+def test_curl_smoothing_removes_speckle_and_keeps_cracks(mud, wide):
+    """smooth > 0: the heights vary less from a vertex to its neighbours (the ring rule's
+    speckle), stay within [0, the unsmoothed max], and still never cross a crack."""
+    raw = post.curl(mud, wide, 0.5, 0.5, 3)
+    sm = post.curl(mud, wide, 0.5, 0.5, 3, smooth=3)
+    ed = vertex_edges(mud.faces)
+
+    def roughness(h):
+        return np.mean((h[ed[:, 0]] - h[ed[:, 1]]) ** 2)
+
+    assert roughness(sm.height) < 0.5 * roughness(raw.height)
+    assert sm.height.min() >= 0 and sm.height.max() <= raw.height.max()
+    np.testing.assert_array_equal(sm.ring, raw.ring)
+    # a single lifted cell stays the only lifted cell
+    ids = post.cells(mud)
+    vcell = np.empty(mud.positions.shape[0], np.int64)
+    vcell[mud.faces.ravel()] = np.repeat(ids, 3)
+    keep = vcell == int(np.argsort(np.bincount(ids))[len(np.bincount(ids)) // 2])
+    one = dataclasses.replace(wide, displacement=np.where(keep[:, None], wide.displacement, 0))
+    c = post.curl(mud, one, rings=3, smooth=3)
+    assert np.any(c.height[keep] > 0)
+    np.testing.assert_array_equal(c.height[~keep], 0.0)
+    with pytest.raises(ValueError, match="smooth"):
+        post.curl(mud, wide, smooth=-1)
+
+
 def test_curl_zero_rings_lifts_rims_only(mud, wide):
     c = post.curl(mud, wide, lift=1.0, rings=0)
     assert set(np.nonzero(c.height > 0)[0]) <= set(np.nonzero(c.ring == 0)[0])
