@@ -11,9 +11,16 @@ Conventions
   v *downward* — the same order as the texture's rows and as :mod:`baker.pipeline.unwrap`.
   OBJ/PLY files (and trimesh) store v upward; they are flipped here (v' = 1 − v).
 * Repairs (:mod:`baker.pipeline.repair`): welding merges vertices whose positions (and,
-  when the mesh has UVs, texture coordinates) agree to within a tolerance, so UV seams
-  survive; degenerate and duplicate faces and unused vertices are dropped.
-* Base-colour textures are found by :mod:`baker.pipeline.input_textures`.
+  when the mesh has UVs, texture coordinates) agree to within a tolerance relative to the
+  mesh's size, so UV seams survive; degenerate and duplicate faces and unused vertices are
+  dropped; non-manifold edges are cut and every sheet is oriented consistently.  Each
+  repair is counted in :attr:`LoadedMesh.repairs`.
+* Materials (:class:`InputMaterial`) and base-colour textures are found by
+  :mod:`baker.pipeline.input_textures`; every face knows its material
+  (:attr:`LoadedMesh.face_material`), every vertex its part's UVs
+  (:attr:`LoadedMesh.material_uv`), through every repair.
+* Units: glTF files are in metres (``meters_per_unit`` 1.0); other formats do not say
+  (None).
 * Every error raised for bad input is an :class:`InputError` (a ``ValueError``) whose
   message names the file, the field or problem, and what was expected.
 """
@@ -26,8 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .input_textures import TextureResolver
-from .repair import repair
+from .input_textures import InputMaterial, TextureResolver
+from .repair import REPAIR_KINDS, repair
+
+__all__ = ["InputError", "InputMaterial", "LoadedMesh", "SUPPORTED", "load_mesh",
+           "load_mesh_arrays"]
 
 #: File suffixes read by :func:`load_mesh` (trimesh file types).
 SUPPORTED = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off", ".gltf": "gltf",
@@ -73,12 +83,24 @@ class LoadedMesh:
         GLB/data URI.
     name : str — the file stem (flattened) or the node name (one mesh per node).
     source : Path or None — the file read (None for :func:`load_mesh_arrays`).
-    repairs : dict[str, int] — counts of what was fixed: ``welded_vertices``,
-        ``degenerate_faces``, ``duplicate_faces``, ``unused_vertices``; and, when they
+    repairs : dict[str, int] — counts of what was fixed, every kind of
+        :data:`baker.pipeline.repair.REPAIR_KINDS` (``welded_vertices``,
+        ``degenerate_faces``, ``duplicate_faces``, ``non_manifold_edges``,
+        ``split_vertices``, ``flipped_faces``, ``unused_vertices``); and, when they
         happened, ``skipped_geometries`` (point clouds or paths next to meshes),
         ``dropped_uvs`` (parts whose UVs were dropped because another part had none),
         ``extra_textures`` (other textures ignored when flattening), ``missing_textures``
         (referenced texture files that do not exist or could not be decoded).
+    materials : tuple of InputMaterial — every material the file's parts use, in
+        first-use order.
+    face_material : (M,) int64 or None — index into ``materials`` of each face, -1 where a
+        face has none (None: built without material information).
+    material_uv : (N, 2) float64 or None — every vertex's texture coordinates (glTF
+        convention), NaN for vertices of parts without UVs; None when no part has UVs.
+    surface_vertex : (N,) int64 or None — the vertex of the welded, edge-manifold surface
+        each vertex belongs to (vertices apart only for a UV seam share one; None: each
+        vertex is its own).  :meth:`surface` gives that mesh.
+    meters_per_unit : float or None — the file's unit (glTF: 1.0), None when unknown.
     """
 
     positions: np.ndarray
@@ -88,6 +110,11 @@ class LoadedMesh:
     name: str
     source: Path | None
     repairs: dict[str, int] = field(default_factory=dict)
+    materials: tuple[InputMaterial, ...] = ()
+    face_material: np.ndarray | None = None
+    material_uv: np.ndarray | None = None
+    surface_vertex: np.ndarray | None = None
+    meters_per_unit: float | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -96,6 +123,16 @@ class LoadedMesh:
     @property
     def n_faces(self) -> int:
         return int(self.faces.shape[0])
+
+    def surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """The welded surface: positions (S, 3) and faces (M, 3) — the same faces in the
+        same order, over :attr:`surface_vertex` (UV seams closed, sheets kept apart)."""
+        if self.surface_vertex is None:
+            return self.positions, self.faces
+        sv = self.surface_vertex
+        pos = np.zeros((int(sv.max()) + 1, 3))
+        pos[sv] = self.positions
+        return pos, sv[self.faces]
 
 
 # --------------------------------------------------------------------------- public API
@@ -159,16 +196,19 @@ def load_mesh(path: str | os.PathLike, *, flatten: bool = True) -> LoadedMesh | 
     pieces = []
     for node, geom, transform in parts:
         pos, fcs, uv = _transformed_arrays(geom, transform)
-        pieces.append((node, pos, fcs, uv, textures.lookup(geom)))
+        pieces.append((node, pos, fcs, uv, textures.lookup(geom), textures.material(geom)))
 
     extra = {"skipped_geometries": skipped} if skipped else {}
+    mpu = 1.0 if suffix in (".gltf", ".glb") else None  # glTF 2.0 §3.4: metres
     if flatten:
-        return _flatten(pieces, src, textures, extra)
+        return _flatten(pieces, src, textures, extra, mpu)
     out = []
-    for node, pos, fcs, uv, tex in pieces:
+    for node, pos, fcs, uv, tex, mat in pieces:
         rep = dict(extra)
         rep.update(textures.problems)
-        out.append(_finish(pos, fcs, uv, tex, str(node), src, rep))
+        fmat = np.full(fcs.shape[0], 0 if mat is not None else -1, np.int64)
+        out.append(_finish(pos, fcs, uv, uv is not None, tex, (mat,) if mat else (), fmat,
+                           str(node), src, rep, mpu=mpu))
     return out
 
 
@@ -218,31 +258,46 @@ def load_mesh_arrays(positions, faces, uv=None, *, name: str = "mesh",
         uv = np.asarray(uv, dtype=np.float64)
         if uv.shape != (pos.shape[0], 2):
             raise InputError(src, "uv", f"shape {uv.shape}", f"({pos.shape[0]}, 2)")
-    return _finish(pos, fcs, uv, base_color_texture, name, None, {}, label=src)
+    return _finish(pos, fcs, uv, uv is not None, base_color_texture, (),
+                   np.full(fcs.shape[0], -1, np.int64), name, None, {}, label=src)
 
 
 # --------------------------------------------------------------------------- repairs
-def _finish(pos, fcs, uv, tex, name, src, extra, label=None) -> LoadedMesh:
-    """Validate and repair one mesh's arrays; returns the LoadedMesh."""
+def _finish(pos, fcs, muv, all_uv, tex, materials, fmat, name, src, extra, label=None,
+            mpu=None) -> LoadedMesh:
+    """Validate and repair one mesh's arrays; returns the LoadedMesh.
+
+    ``muv`` (N, 2) or None: per-vertex UVs, NaN for vertices of parts without; ``all_uv``:
+    every part has UVs (then ``muv`` is also the mesh's ``uv``); ``fmat`` (M,) material
+    index of each face."""
     label = label if label is not None else str(src)
     bad = np.nonzero(~np.isfinite(pos).all(axis=1))[0]
     if bad.size:
         raise InputError(label, "positions", f"{bad.size} vertices have NaN or infinite "
                          f"coordinates (first: vertex {bad[0]})", "finite coordinates")
-    if uv is not None:
-        badu = np.nonzero(~np.isfinite(uv).all(axis=1))[0]
+    if muv is not None and all_uv:
+        badu = np.nonzero(~np.isfinite(muv).all(axis=1))[0]
         if badu.size:
             raise InputError(label, "uv", f"{badu.size} texture coordinates are NaN or "
                              f"infinite (first: vertex {badu[0]})", "finite uv")
     if fcs.shape[0] == 0:
         raise InputError(label, "faces", "none", "at least one triangle")
-    pos, fcs, uv, repairs = repair(pos, fcs, uv)
-    if fcs.shape[0] == 0:
+    r = repair(pos, fcs, muv)
+    if r.faces.shape[0] == 0:
         raise InputError(label, "faces", "every face is degenerate (zero area or a repeated "
                          "vertex)", "at least one triangle with non-zero area")
+    repairs = {k: r.repairs[k] for k in REPAIR_KINDS}
     repairs.update(extra)
-    return LoadedMesh(positions=pos, faces=fcs, uv=uv, base_color_texture=tex, name=name,
-                      source=src, repairs=repairs)
+    fm = np.asarray(fmat, np.int64)[r.face_index]
+    # materials in first-use order over the surviving faces
+    used, first = np.unique(fm[fm >= 0], return_index=True)
+    order = used[np.argsort(first, kind="stable")]
+    remap = np.full(len(materials) + 1, -1, np.int64)
+    remap[order] = np.arange(order.size)
+    return LoadedMesh(positions=r.positions, faces=r.faces, uv=r.uv if all_uv else None,
+                      base_color_texture=tex, name=name, source=src, repairs=repairs,
+                      materials=tuple(materials[i] for i in order), face_material=remap[fm],
+                      material_uv=r.uv, surface_vertex=r.surface_vertex, meters_per_unit=mpu)
 
 
 # --------------------------------------------------------------------------- scenes
@@ -279,18 +334,26 @@ def _transformed_arrays(geom, transform: np.ndarray):
     return np.ascontiguousarray(pos), np.ascontiguousarray(fcs), uv
 
 
-def _flatten(pieces, src: Path, textures: TextureResolver, extra: dict) -> LoadedMesh:
-    """Merge mesh instances into one LoadedMesh (UVs only when every part has them)."""
+def _flatten(pieces, src: Path, textures: TextureResolver, extra: dict, mpu) -> LoadedMesh:
+    """Merge mesh instances into one LoadedMesh (``uv`` only when every part has UVs;
+    ``material_uv`` when any has; each part's faces keep its material)."""
     all_uv = all(p[3] is not None for p in pieces)
-    offset, P, F, U = 0, [], [], []
-    for _, pos, fcs, uv, _ in pieces:
+    any_uv = any(p[3] is not None for p in pieces)
+    offset, P, F, U, FM, mats = 0, [], [], [], [], []
+    for _, pos, fcs, uv, _, mat in pieces:
         P.append(pos)
         F.append(fcs + offset)
-        U.append(uv)
+        U.append(uv if uv is not None else np.full((pos.shape[0], 2), np.nan))
+        idx = -1
+        if mat is not None:
+            idx = next((i for i, m in enumerate(mats) if m is mat), len(mats))
+            if idx == len(mats):
+                mats.append(mat)
+        FM.append(np.full(fcs.shape[0], idx, np.int64))
         offset += pos.shape[0]
     rep = dict(extra)
     rep.update(textures.problems)
-    dropped = sum(u is not None for u in U) if not all_uv else 0
+    dropped = sum(p[3] is not None for p in pieces) if not all_uv else 0
     if dropped:
         rep["dropped_uvs"] = dropped
     tex_list = [p[4] for p in pieces if p[4] is not None] if all_uv else []
@@ -301,8 +364,9 @@ def _flatten(pieces, src: Path, textures: TextureResolver, extra: dict) -> Loade
             distinct.append(t)
     if len(distinct) > 1:
         rep["extra_textures"] = len(distinct) - 1
-    uv = np.concatenate(U) if all_uv else None
-    return _finish(np.concatenate(P), np.concatenate(F), uv, tex, src.stem, src, rep)
+    muv = np.concatenate(U) if any_uv else None
+    return _finish(np.concatenate(P), np.concatenate(F), muv, all_uv, tex, mats,
+                   np.concatenate(FM), src.stem, src, rep, mpu=mpu)
 
 
 def _same_texture(a, b) -> bool:

@@ -44,15 +44,15 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
         if mesh.uv is None:
             raise ValueError(f"{mesh.source}: keep_uvs needs a mesh with UVs; this one has none")
         pos, fcs, uv = mesh.positions, mesh.faces, mesh.uv
-        # the simulation needs the welded surface: weld UV-split vertices by position
-        _, weld = np.unique(np.round(pos, 12), axis=0, return_inverse=True)
-        weld = weld.ravel()
-        wpos = np.zeros((weld.max() + 1, 3))
-        wpos[weld] = pos
+        # the simulation needs the welded surface: UV-split vertices joined (the loader's
+        # surface vertices: sheets cut apart at non-manifold edges stay apart)
+        wpos, wfaces = mesh.surface()
+        weld = mesh.surface_vertex if mesh.surface_vertex is not None else \
+            np.arange(pos.shape[0])
         timings["unwrap"] = 0.0
         frames = tangent_frames(pos, fcs, uv, group=weld)
-        return OutputMesh(wpos, weld[fcs], fcs, uv, weld, frames), False
-    pos, fcs = mesh.positions, mesh.faces
+        return OutputMesh(wpos, wfaces, fcs, uv, weld, frames), False
+    pos, fcs = mesh.surface()  # the welded surface (same faces, same order): a new atlas
     simplified = False
     if settings.output_faces is not None and fcs.shape[0] > settings.output_faces:
         pos, fcs = simplify(pos, fcs, target_faces=settings.output_faces)
