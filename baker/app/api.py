@@ -123,7 +123,8 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     settings = p.bake
     result = bake(mesh, passes=p.passes(), settings=settings, seed=seed, name=name,
                   fixed_selector=p.fixed_selector(), progress=progress)
-    texture = mesh.base_color_texture if settings.keep_uvs else None
+    texture = mesh.base_color_texture if settings.keep_uvs and not settings.preset_colors \
+        else None
     return BakedAsset(result, p, seed, texture)
 
 

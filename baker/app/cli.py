@@ -2,7 +2,7 @@
 (:mod:`baker.app.api`), batches (:mod:`baker.app.batch`), the preview and the presets.
 
     crackbake bake [INPUT] --preset NAME --out DIR [--quality TIER] [--set key=value …] [--seed N]
-                   [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs]
+                   [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs] [--preset-colors]
                    [--faces N] [--frames N] [--json] [--quiet] [--debug]
     crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
     crackbake preview FILE [-o preview.png] [--size N] [--views N]
@@ -67,6 +67,8 @@ def _preset(args):
         overrides.append(f"bake.output_faces={args.faces}")
     if args.keep_uvs:
         overrides.append("bake.keep_uvs=true")
+    if args.preset_colors:
+        overrides.append("bake.preset_colors=true")
     return _usage(apply_overrides, args.preset, overrides)
 
 
@@ -210,6 +212,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--format", default="glb", help="glb,gltf,usda,usdc,usdz (default glb)")
     b.add_argument("--profile", help="khronos (default), unreal, unity or godot")
     b.add_argument("--keep-uvs", action="store_true", help="keep the input mesh and its UVs")
+    b.add_argument("--preset-colors", action="store_true",
+                   help="the preset's colours instead of the input's own material")
     b.add_argument("--faces", type=int, help="simplification target of the output mesh")
     b.add_argument("--frames", type=int, default=0, help="write N time-lapse frames")
     b.add_argument("--json", action="store_true", help="print one JSON summary on stdout")

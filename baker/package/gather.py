@@ -1,8 +1,9 @@
 """Gathering an asset package from a bake: a pure function of the in-memory
 :class:`~baker.pipeline.bake.BakeResult` (nothing is read or written).
 
-* material: the sRGB base colour (preset colours, or the input's own texture, blended by
-  the crack mask), the ORM pack (R occlusion from the AO map, G roughness, B metal), the
+* material: the sRGB base colour (preset colours; the input's own material transferred
+  into the atlas, ``BakeResult.material``; or, for ``keep_uvs``, the input's own texture —
+  the crack colour composed over them by the crack mask), the ORM pack (R occlusion from the AO map, G roughness, B metal), the
   bake's normal map in the profile's convention (the green channel g → 1 − g when they
   differ, on the texels before quantising, as if baked in that convention: a flat normal
   stays (128, 128, 255)), Unity's HDRP mask map for that profile;
@@ -68,7 +69,8 @@ def gather(result: BakeResult, *, profile: Profile | str = "khronos",
     a, maps = result.name, result.maps
     mask = stored_values(maps["crack_mask"].texels, "png8")[..., 0]
     ao = stored_values(maps["ao"].texels, "png8")[..., 0]
-    orm = compose_orm(ao, mask, colors)
+    own = None if base_color_texture is not None else result.material
+    orm = compose_orm(ao, mask, colors, own)
     normal = maps["normal"].texels
     if result.settings.normal_convention != prof.normal_convention:
         normal = flip_green(normal)   # OpenGL ↔ DirectX, before quantising: flat stays 128
@@ -79,7 +81,7 @@ def gather(result: BakeResult, *, profile: Profile | str = "khronos",
     lo, hi = maps["height"].range or (0.0, 1.0)
     material = MaterialMaps(
         base_color=_texture(prof, "base_color", a, compose_base_color(
-            mask, colors, base_color_texture), "png8", "sRGB", ROLES["base_color"]),
+            mask, colors, base_color_texture, own), "png8", "sRGB", ROLES["base_color"]),
         normal=_texture(prof, "normal", a, normal, "png8", "linear", ROLES["normal"]),
         orm=_texture(prof, "orm", a, orm, "png8", "linear", ROLES["orm"]),
         height=data["height"], height_scale=hi - lo, height_offset=lo,

@@ -40,13 +40,19 @@ def _to_srgb(c):
 
 
 def compose_base_color(mask: np.ndarray, colors: MaterialColors,
-                       texture: np.ndarray | None = None) -> np.ndarray:
+                       texture: np.ndarray | None = None, material=None) -> np.ndarray:
     """(R, R, 3) sRGB base colour: preset colours blended by the crack mask in linear
     light, or the input's own texture (sRGB, any size: resampled nearest to R²) darkened
-    in the cracks."""
+    in the cracks.  ``material`` (:class:`baker.pipeline.material_transfer.InputMaps`):
+    the input's own colour transferred into the atlas replaces the preset's surface
+    colour where the input has one, and the crack colour is composed over it."""
     m = mask[..., None].astype(np.float64)
     if texture is None:
-        lin = (1 - m) * _to_linear(colors.surface) + m * _to_linear(colors.crack)
+        surface = _to_linear(colors.surface)
+        if material is not None:
+            has = material.has_color[..., None].astype(np.float64)
+            surface = has * material.base_color + (1 - has) * surface
+        lin = (1 - m) * surface + m * _to_linear(colors.crack)
     else:
         tex = np.asarray(texture, np.float64)
         tex = tex / 255.0 if tex.max() > 1.0 else tex
@@ -58,10 +64,20 @@ def compose_base_color(mask: np.ndarray, colors: MaterialColors,
     return _to_srgb(lin).astype(np.float32)
 
 
-def compose_orm(ao: np.ndarray, mask: np.ndarray, colors: MaterialColors) -> np.ndarray:
-    """(R, R, 3) linear ORM: R = occlusion, G = roughness (blended by the mask), B = metal."""
-    rough = (1 - mask) * colors.roughness_surface + mask * colors.roughness_crack
-    return np.stack([ao, rough, np.full_like(ao, colors.metallic)], axis=-1).astype(np.float32)
+def compose_orm(ao: np.ndarray, mask: np.ndarray, colors: MaterialColors,
+                material=None) -> np.ndarray:
+    """(R, R, 3) linear ORM: R = occlusion, G = roughness (blended by the mask), B = metal.
+    ``material`` (as for :func:`compose_base_color`): the input's roughness and metallic
+    replace the preset's surface values where the input gives them; cracks keep the
+    preset's crack roughness and metallic."""
+    r_surf = np.full_like(ao, colors.roughness_surface, dtype=np.float64)
+    metal = np.full_like(ao, colors.metallic, dtype=np.float64)
+    if material is not None:
+        hr, hm = material.has_roughness, material.has_metallic
+        r_surf = hr * material.roughness + (1 - hr) * r_surf
+        metal = (1 - mask) * (hm * material.metallic + (1 - hm) * metal) + mask * metal
+    rough = (1 - mask) * r_surf + mask * colors.roughness_crack
+    return np.stack([ao, rough, metal], axis=-1).astype(np.float32)
 
 
 def compose_mask_map(orm: np.ndarray, mask: np.ndarray) -> np.ndarray:

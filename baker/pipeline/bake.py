@@ -28,6 +28,7 @@ from . import pad, raster
 from .assembly import crack_lines, surface_and_walls
 from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
+from .material_transfer import InputMaps, transfer_material
 from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, BakedMap, finish_maps
 from .output_mesh import OutputMesh, output_mesh
 from .settings import BakeSettings, Pass
@@ -53,6 +54,9 @@ class BakeResult:
     openings : (E,) widest-gap opening of each crack edge after widening (mesh units; 0
         for thin-line cracks).
     settings : the settings of the bake.
+    material : the input's own material in L's atlas
+        (:class:`~baker.pipeline.material_transfer.InputMaps`), or None (no material, a
+        ``keep_uvs`` bake, or ``preset_colors``).
     repairs : what loading repaired (counts).
     warnings : problems that did not stop the bake (e.g. overlapping UV charts).
     timings : stage → seconds.
@@ -68,6 +72,7 @@ class BakeResult:
     repairs: dict[str, int] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
+    material: InputMaps | None = None
 
 
 def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
@@ -141,5 +146,10 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     t = time.perf_counter()
     maps = finish_maps(vals, settings, h)
     timings["maps"] = time.perf_counter() - t
+    material = None
+    if not (settings.keep_uvs or settings.preset_colors):
+        t = time.perf_counter()
+        material = transfer_material(L, mesh, simplified, settings.resolution, settings.padding)
+        timings["material"] = time.perf_counter() - t
     return BakeResult(name or mesh.name, L, res, maps, cov, cracked.openings, settings,
-                      dict(mesh.repairs), tuple(warnings), timings)
+                      dict(mesh.repairs), tuple(warnings), timings, material)

@@ -67,5 +67,11 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
         warnings.append(f"{mesh.source or mesh.name}: {atlas.overlapping_faces} faces overlap "
                         f"in the UV atlas; their maps are shared")
     apos = pos[atlas.vmapping]
-    frames = tangent_frames(apos, atlas.faces, atlas.uv, group=atlas.vmapping)
+    normals = None
+    if simplified:
+        # L shades like the input: its vertex normals are the input's smooth normals
+        # there, so the normal map holds only what L's shape lacks (docs/baker.md)
+        from .lift import shading_normals
+        normals = shading_normals(pos, mesh.positions, mesh.faces)[atlas.vmapping]
+    frames = tangent_frames(apos, atlas.faces, atlas.uv, group=atlas.vmapping, normals=normals)
     return OutputMesh(pos, fcs, atlas.faces, atlas.uv, atlas.vmapping, frames), simplified

@@ -23,6 +23,9 @@ class BakeSettings:
     supersample : 1, 2 or 4 samples per texel side (anti-aliasing).
     output_faces : simplification target for L (faces), or None to keep the input mesh.
     keep_uvs : keep the input's own UVs (and mesh) as L instead of unwrapping.
+    preset_colors : use the preset's colours (and roughness, metallic) everywhere instead
+        of the input's own material (transferred into the new atlas, or, with
+        ``keep_uvs``, its base-colour texture kept).
     sim_triangles : target triangle count of the simulation mesh S.
     normal_convention : "opengl" (+Y, default) or "directx" (−Y).
     data_format : "png16" (16-bit PNG, normalised, range recorded) or "exr" (32-bit float,
@@ -47,6 +50,7 @@ class BakeSettings:
     supersample: int = param(2, choices=(1, 2, 4))
     output_faces: int | None = param(2000, ge=4, optional=True)
     keep_uvs: bool = False
+    preset_colors: bool = False
     sim_triangles: int = param(20000, ge=8)
     normal_convention: str = param("opengl", choices=("opengl", "directx"))
     data_format: str = param("png16", choices=("png16", "exr"))

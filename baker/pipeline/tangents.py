@@ -49,7 +49,8 @@ def corner_angles(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def tangent_frames(positions: np.ndarray, faces: np.ndarray, uv: np.ndarray,
-                   group: np.ndarray | None = None) -> TangentFrames:
+                   group: np.ndarray | None = None,
+                   normals: np.ndarray | None = None) -> TangentFrames:
     """Tangent frames per vertex of a UV-mapped mesh (see module notes).
 
     Parameters
@@ -58,6 +59,8 @@ def tangent_frames(positions: np.ndarray, faces: np.ndarray, uv: np.ndarray,
     faces : (M, 3) int64; uv : (K, 2) float64 (glTF convention).
     group : (K,) int64, optional — shared id of split vertices (e.g. the welded vertex of
         each atlas vertex), so normals are smooth across UV seams.
+    normals : (K, 3) unit vertex normals to use, optional (default: area-weighted, by
+        ``group``); e.g. a simplified mesh's normals taken from the dense input's.
     """
     p = positions[faces]
     t = uv[faces]
@@ -77,7 +80,8 @@ def tangent_frames(positions: np.ndarray, faces: np.ndarray, uv: np.ndarray,
     for k in range(3):
         np.add.at(tacc, faces[:, k], T * w[:, k : k + 1])
         np.add.at(bacc, faces[:, k], B * w[:, k : k + 1])
-    N = vertex_normals(positions, faces, group)
+    N = vertex_normals(positions, faces, group) if normals is None else \
+        np.asarray(normals, np.float64)
     tan = tacc - N * np.einsum("ij,ij->i", tacc, N)[:, None]
     ln = np.linalg.norm(tan, axis=1)
     # vertices whose faces have degenerate UVs: any tangent orthogonal to N

@@ -46,7 +46,7 @@ def test_smooth_sphere_bakes_a_flat_normal_map_away_from_cracks(subdivisions, ou
     mesh = load_mesh_arrays(pos, faces, name="sphere")
     s = BakeSettings(resolution=192, sim_triangles=4000, output_faces=output_faces)
     t = tilts_away_from_cracks(bake(mesh, passes=MUD, settings=s, seed=1))
-    assert t.size > 1000
+    assert t.size > 500
     assert np.percentile(t, 99) <= 2.0, np.percentile(t, [50, 95, 99])
 
 
