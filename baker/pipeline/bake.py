@@ -140,7 +140,9 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     t = time.perf_counter()
     neutral = np.zeros(N_CHANNELS, np.float32)  # no crack, flat normal, zero heights
     neutral[CH_NZ] = 1.0
-    vals = pad.dilate(vals, cov, settings.padding, background=neutral)
+    # padding that copies the border (bilinear footprint) but not the cracks along it
+    vals = pad.dilate_crack_free(vals, cov, settings.padding, vals[..., CH_MASK],
+                                 background=neutral)
     timings["pad"] = time.perf_counter() - t
     stage("maps")
     t = time.perf_counter()

@@ -16,12 +16,14 @@ import numpy as np
 
 #: Padding at the reference size: 16 texels at 2048² (docs/conventions.md, "padding").
 PADDING_AT_2048 = 16
-#: Smallest padding for tiny maps: two texels keep the first mip level clean.
-MIN_PADDING = 2
+#: Smallest padding for tiny maps: a bilinear sample at an island's border reads 1.5
+#: texels out, and the cracked surface's coverage can stop a texel short of L's border
+#: (where a crack meets it), so three texels keep it off the background.
+MIN_PADDING = 3
 
 
 def padding_for(resolution) -> int:
-    """Edge padding in texels for a map of ``resolution``: ⌈max(16 · R / 2048, 2)⌉.
+    """Edge padding in texels for a map of ``resolution``: ⌈max(16 · R / 2048, 3)⌉.
 
     Parameters
     ----------
@@ -31,7 +33,7 @@ def padding_for(resolution) -> int:
     Returns
     -------
     int
-        16 at 2048, 32 at 4096, 8 at 1024, never less than 2.
+        16 at 2048, 32 at 4096, 8 at 1024, never less than 3.
     """
     r = resolution if isinstance(resolution, (int, np.integer)) else max(resolution)
     if r < 1:
@@ -86,4 +88,50 @@ def dilate(values, coverage, padding_px: float, *, fill_all: bool = False,
     out[fill] = values[iy[fill], ix[fill]]
     if background is not None and not fill_all:
         out[empty & ~fill] = background
+    return out
+
+
+#: Texels beyond an island that a bilinear sample at the island's border reads: the 2 × 2
+#: footprint of a sample on the border reaches at most 1.5 texels out (diagonally).
+FOOTPRINT_PX = 2.0
+
+
+def dilate_crack_free(values, coverage, padding_px: float, crack, *, background=None,
+                      footprint_px: float = FOOTPRINT_PX) -> np.ndarray:
+    """Edge padding that does not smear cracks into the padding.
+
+    Empty texels within ``footprint_px`` of an island (what bilinear sampling at its
+    border reads) take their nearest covered texel, cracks included, as :func:`dilate`;
+    farther, up to ``padding_px`` (what the coarser mip levels read), the nearest covered
+    texel *without* a crack (``crack`` ≤ 0).  A crack that runs along a chart border used
+    to be copied across the whole padding, solid blocks a padding wide in the crack mask
+    and the normal map; now it reaches two texels out, and the mip levels see the surface
+    beside it.
+
+    Parameters
+    ----------
+    values, coverage, padding_px, background : as for :func:`dilate`.
+    crack : (H, W) crack coverage of the covered texels (the crack mask).
+    footprint_px : padding copied as is (default :data:`FOOTPRINT_PX`).
+
+    Returns
+    -------
+    numpy.ndarray like ``values``; covered texels unchanged.
+    """
+    from scipy import ndimage
+
+    values = np.asarray(values)
+    coverage = np.asarray(coverage)
+    near = dilate(values, coverage, min(footprint_px, padding_px), background=None)
+    empty = coverage <= 0
+    clean = ~empty & (np.asarray(crack) <= 0)
+    if not empty.any() or not clean.any():
+        return dilate(values, coverage, padding_px, background=background)
+    d_any = ndimage.distance_transform_edt(empty)
+    d_clean, (iy, ix) = ndimage.distance_transform_edt(~clean, return_indices=True)
+    far = empty & (d_any > footprint_px) & (d_any <= padding_px)
+    out = near
+    out[far] = values[iy[far], ix[far]]
+    if background is not None:
+        out[empty & (d_any > padding_px)] = background
     return out

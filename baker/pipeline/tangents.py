@@ -82,6 +82,8 @@ def tangent_frames(positions: np.ndarray, faces: np.ndarray, uv: np.ndarray,
         np.add.at(bacc, faces[:, k], B * w[:, k : k + 1])
     N = vertex_normals(positions, faces, group) if normals is None else \
         np.asarray(normals, np.float64)
+    if group is not None:
+        tacc, bacc = _share_across_seams(tacc, bacc, N, np.asarray(group, np.int64))
     tan = tacc - N * np.einsum("ij,ij->i", tacc, N)[:, None]
     ln = np.linalg.norm(tan, axis=1)
     # vertices whose faces have degenerate UVs: any tangent orthogonal to N
@@ -95,3 +97,44 @@ def tangent_frames(positions: np.ndarray, faces: np.ndarray, uv: np.ndarray,
     hand = np.where(np.einsum("ij,ij->i", np.cross(N, tan), bacc) < 0.0, -1.0, 1.0)
     bit = np.cross(N, tan) * hand[:, None]
     return TangentFrames(N, np.column_stack([tan, hand]), bit)
+
+
+#: Split vertices (a UV seam) share one tangent when their own tangents lie within this
+#: angle of the tangent of all their faces together, with the same handedness.
+SEAM_SHARE_DEG = 30.0
+
+
+def _share_across_seams(tacc, bacc, N, group):
+    """Tangent sums shared by the split copies of a vertex whose UV frames agree.
+
+    A UV seam splits a vertex; each copy accumulates only its own side's faces, so the
+    two tangents differ even where the parameterisation continues across the seam (a
+    chart cut and moved, a cylinder's wrap).  A renderer that interpolates them then
+    sees a kink along the seam.  Copies whose own tangent is within
+    :data:`SEAM_SHARE_DEG` of the whole fan's (and of the same handedness) take the
+    fan's sums, so their frames are identical; copies across a rotated or mirrored seam
+    keep their own."""
+    K = tacc.shape[0]
+    gt = np.zeros((int(group.max()) + 1, 3))
+    gb = np.zeros_like(gt)
+    np.add.at(gt, group, tacc)
+    np.add.at(gb, group, bacc)
+    gt, gb = gt[group], gb[group]
+
+    def perp(v):
+        v = v - N * np.einsum("ij,ij->i", v, N)[:, None]
+        return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+
+    own, fan = perp(tacc), perp(gt)
+    hand_own = np.einsum("ij,ij->i", np.cross(N, own), bacc) < 0
+    hand_fan = np.einsum("ij,ij->i", np.cross(N, fan), gb) < 0
+    share = (np.einsum("ij,ij->i", own, fan) > np.cos(np.radians(SEAM_SHARE_DEG))) & (
+        hand_own == hand_fan) & (np.linalg.norm(gt, axis=1) > 0)
+    # only where the vertex is really split (a copy with a different UV exists)
+    copies = np.bincount(group, minlength=int(group.max()) + 1)[group] > 1
+    share &= copies
+    if not share.any():
+        return tacc, bacc
+    tacc, bacc = tacc.copy(), bacc.copy()
+    tacc[share], bacc[share] = gt[share], gb[share]
+    return tacc, bacc

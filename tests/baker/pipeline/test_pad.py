@@ -15,7 +15,7 @@ def test_padding_for_scales_with_resolution():
     assert padding_for(4096) == 32
     assert padding_for(1024) == 8
     assert padding_for(1000) == 8                        # rounded up
-    assert padding_for(64) == 2 and padding_for(1) == 2
+    assert padding_for(64) == 3 and padding_for(1) == 3
     assert padding_for((1024, 2048)) == 16
 
 
