@@ -1,6 +1,7 @@
 """Flatness of baked normal maps away from cracks; prints one ``name: value`` line per figure.
 
-    python tools/bench_flatness.py            # monkey + wood-grain, fuze + mud, sphere + mud
+    python tools/bench_flatness.py            # sphere + mud, monkey + wood-grain, fuze + mud
+                                              # (new atlas and keep_uvs)
     python tools/bench_flatness.py --quick    # the built-in sphere only, 128²
 
 Far from any crack a baked tangent-space normal map must be flat, (0, 0, 1): there the
@@ -55,16 +56,17 @@ def main(argv=None) -> int:
     ap.add_argument("--away", type=float, default=6.0)
     a = ap.parse_args(argv)
     res = 128 if a.quick else 256
-    cases = [("sphere_mud", smooth_sphere(), "mud")]
+    cases = [("sphere_mud", smooth_sphere(), "mud", [])]
     if not a.quick:
-        cases += [("monkey_wood_grain", MESHES / "monkey.glb", "wood-grain"),
-                  ("fuze_mud", MESHES / "fuze.obj", "mud")]
-    for name, src, preset in cases:
+        cases += [("monkey_wood_grain", MESHES / "monkey.glb", "wood-grain", []),
+                  ("fuze_mud", MESHES / "fuze.obj", "mud", []),
+                  ("fuze_mud_keep_uvs", MESHES / "fuze.obj", "mud", ["bake.keep_uvs=true"])]
+    for name, src, preset, extra in cases:
         if isinstance(src, Path) and not src.exists():
             print(f"{name}: skipped ({src} is absent)")
             continue
         baked = bake_asset(src, preset, seed=1,
-                           overrides=["quality=draft", f"bake.resolution={res}"])
+                           overrides=["quality=draft", f"bake.resolution={res}"] + extra)
         t = flat_tilts(baked.result, a.away)
         print(f"{name}_tilt_median_deg: {np.median(t):.2f}")
         print(f"{name}_tilt_p95_deg: {np.percentile(t, 95):.2f}")
