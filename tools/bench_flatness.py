@@ -6,7 +6,7 @@
 
 Far from any crack a baked tangent-space normal map must be flat, (0, 0, 1): there the
 cracked surface is the smooth input surface, and L's interpolated normals are its base.
-For each case the bake (draft quality, 256², seed 1) is measured on the texels fully
+For each case the bake (``--quality``, default draft; 256², seed 1) is measured on the texels fully
 covered by L's islands, at least ``--away`` texels from any crack texel (crack mask > 0)
 and from any island border: ``<case>_tilt_median_deg``, ``_p95_deg``, ``_p99_deg``
 (angle between the texel's normal and +Z) and ``_texels`` (how many were measured).
@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--away", type=float, default=6.0)
+    ap.add_argument("--quality", default="draft",
+                    help="the presets' tier (default draft; 'none': the presets' own values)")
     a = ap.parse_args(argv)
     res = 128 if a.quick else 256
     cases = [("sphere_mud", smooth_sphere(), "mud", [])]
@@ -66,7 +68,8 @@ def main(argv=None) -> int:
             print(f"{name}: skipped ({src} is absent)")
             continue
         baked = bake_asset(src, preset, seed=1,
-                           overrides=["quality=draft", f"bake.resolution={res}"] + extra)
+                           overrides=([] if a.quality == "none" else [f"quality={a.quality}"])
+                           + [f"bake.resolution={res}"] + extra)
         t = flat_tilts(baked.result, a.away)
         print(f"{name}_tilt_median_deg: {np.median(t):.2f}")
         print(f"{name}_tilt_p95_deg: {np.percentile(t, 95):.2f}")
