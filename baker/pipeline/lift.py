@@ -10,10 +10,13 @@ parameterisation in L is untouched.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: skipped
 LIFT_CHUNK = 16384  #: lift: query points per batch (bounds the candidate-pair memory)
+#: closest_points: faces of this many nearest centroids are tried first (module notes)
+FAST_CANDIDATES = 12
 
 
 def lift(S, input_positions, input_faces) -> np.ndarray:
@@ -108,7 +111,11 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
     largest centroid–corner distance.  Faces are grouped by ``r`` (powers of two), each
     group searched with its own k-d tree of centroids, and every candidate face is
     tested exactly with :func:`closest_point_on_triangles`.  Zero-area faces are
-    skipped (their points lie on their neighbours' edges in any usable mesh).
+    skipped (their points lie on their neighbours' edges in any usable mesh).  A fast
+    pass first tries the faces of the :data:`FAST_CANDIDATES` nearest centroids: where the
+    best of them is closer than the farthest of those centroids minus the largest face
+    radius, no other face can be as close and the answer is final (the same one); only
+    the other queries take the search above (a texel-dense query set runs ~10× faster).
     """
     from scipy.spatial import cKDTree
 
@@ -142,29 +149,111 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
     out_p = np.empty((n, 3))
     out_f = np.empty(n, np.int64)
     out_d = np.empty(n)
+    k_near = min(FAST_CANDIDATES, cen.shape[0])
+    cen_tree = cKDTree(cen)
+    r_max = float(rad.max())
     for s in range(0, n, LIFT_CHUNK):
         qc = q[s:s + LIFT_CHUNK]
-        dv, _ = vert_tree.query(qc)
+        m = qc.shape[0]
+        # fast pass: the faces of the k nearest centroids; exact where the best of them is
+        # closer than any other face can be (centroid distance − largest radius)
+        dk, ik = cen_tree.query(qc, k=k_near)
+        dk, ik = dk.reshape(m, k_near), ik.reshape(m, k_near)
+        cp, f, d2 = _best_of(qc, np.ascontiguousarray(ik, np.int64), T)
+        sure = np.sqrt(d2) < dk[:, -1] - r_max - slack if k_near < cen.shape[0] else \
+            np.ones(m, bool)
+        out_p[s:s + m], out_f[s:s + m], out_d[s:s + m] = cp, keep[f], np.sqrt(d2)
+        rest = np.nonzero(~sure)[0]
+        if rest.size == 0:
+            continue
+        qr = qc[rest]
+        dv, _ = vert_tree.query(qr)
         qi_parts, ti_parts = [], []
         for members, tree, r in groups:
-            hits = tree.query_ball_point(qc, dv + r + slack)
+            hits = tree.query_ball_point(qr, dv + r + slack)
             lens = np.fromiter((len(x) for x in hits), np.int64, count=len(hits))
             if lens.sum() == 0:
                 continue
-            qi_parts.append(np.repeat(np.arange(qc.shape[0]), lens))
+            qi_parts.append(np.repeat(np.arange(qr.shape[0]), lens))
             ti_parts.append(members[np.concatenate([np.asarray(x, np.int64) for x in hits])])
-        qi = np.concatenate(qi_parts)
-        ti = np.concatenate(ti_parts)
-        cp = closest_point_on_triangles(qc[qi], T[ti, 0], T[ti, 1], T[ti, 2])
-        d2 = ((cp - qc[qi]) ** 2).sum(axis=1)
-        order = np.lexsort((ti, d2, qi))
-        qs = qi[order]
-        first = order[np.concatenate([[True], qs[1:] != qs[:-1]])]
         # every query has a candidate: the faces around its nearest vertex
-        out_p[s:s + qc.shape[0]] = cp[first]
-        out_f[s:s + qc.shape[0]] = keep[ti[first]]
-        out_d[s:s + qc.shape[0]] = np.sqrt(d2[first])
+        cp, f, d2 = _best(qr, np.concatenate(qi_parts), np.concatenate(ti_parts), T,
+                          qr.shape[0])
+        out_p[s + rest], out_f[s + rest], out_d[s + rest] = cp, keep[f], np.sqrt(d2)
     return out_p, out_f, out_d
+
+
+@nb.njit(cache=True)
+def _best_of(qc, cand, T):
+    """Closest of each query's candidate faces ``cand`` (m, k) (index into T (Q, 3, 3)),
+    the lowest index among equally close: (m, 3) points, (m,) face, (m,) d²; the scalar
+    form of :func:`closest_point_on_triangles` (Ericson 2005, §5.1.5)."""
+    m, k = cand.shape
+    out_p = np.empty((m, 3))
+    out_f = np.empty(m, np.int64)
+    out_d = np.empty(m)
+    for i in range(m):
+        best, bf = np.inf, -1
+        bx = by = bz = 0.0
+        for j in range(k):
+            f = cand[i, j]
+            x, y, z = _closest_on_triangle(qc[i, 0], qc[i, 1], qc[i, 2], T[f])
+            d = (x - qc[i, 0]) ** 2 + (y - qc[i, 1]) ** 2 + (z - qc[i, 2]) ** 2
+            if d < best or (d == best and f < bf):
+                best, bf, bx, by, bz = d, f, x, y, z
+        out_p[i, 0], out_p[i, 1], out_p[i, 2] = bx, by, bz
+        out_f[i], out_d[i] = bf, best
+    return out_p, out_f, out_d
+
+
+@nb.njit(cache=True)
+def _closest_on_triangle(px, py, pz, t):
+    ax, ay, az = t[0, 0], t[0, 1], t[0, 2]
+    abx, aby, abz = t[1, 0] - ax, t[1, 1] - ay, t[1, 2] - az
+    acx, acy, acz = t[2, 0] - ax, t[2, 1] - ay, t[2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az
+    bpx, bpy, bpz = px - t[1, 0], py - t[1, 1], pz - t[1, 2]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return t[1, 0], t[1, 1], t[1, 2]
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz
+    cpx, cpy, cpz = px - t[2, 0], py - t[2, 1], pz - t[2, 2]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return t[2, 0], t[2, 1], t[2, 2]
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return (t[1, 0] + w * (t[2, 0] - t[1, 0]), t[1, 1] + w * (t[2, 1] - t[1, 1]),
+                t[1, 2] + w * (t[2, 2] - t[1, 2]))
+    den = 1.0 / (va + vb + vc)
+    v = vb * den
+    w = vc * den
+    return (ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w)
+
+
+def _best(qc, qi, ti, T, m):
+    """Closest of the candidate faces ``ti`` of each query ``qi`` (every query has one):
+    (m, 3) points, (m,) face (index into T; the lowest among equally close), (m,) d²."""
+    cp = closest_point_on_triangles(qc[qi], T[ti, 0], T[ti, 1], T[ti, 2])
+    d2 = ((cp - qc[qi]) ** 2).sum(axis=1)
+    order = np.lexsort((ti, d2, qi))
+    qs = qi[order]
+    first = order[np.concatenate([[True], qs[1:] != qs[:-1]])]
+    return cp[first], ti[first], d2[first]
 
 
 def closest_point_on_triangles(p, a, b, c) -> np.ndarray:
