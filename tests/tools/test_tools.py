@@ -30,9 +30,25 @@ def figures(out: str) -> dict[str, str]:
 
 def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
-        "bench_sim.py", "bench_bake.py", "bench_raster.py", "bench_rounds.py", "bench_tiers.py",
-        "claims.py",
+        "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_raster.py",
+        "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
         "gallery.py", "make_preset_images.py"}, "a new tool needs a smoke test here"
+
+
+def test_bench_flatness_quick():
+    f = figures(run("bench_flatness.py", "--quick"))
+    assert int(f["sphere_mud_texels"]) > 0
+    assert 0 <= float(f["sphere_mud_tilt_median_deg"]) <= float(f["sphere_mud_tilt_p99_deg"])
+
+
+def test_corpus_bakes_a_folder(tmp_path):
+    import trimesh
+
+    trimesh.creation.box((1.0, 1.0, 1.0)).export(tmp_path / "box.obj")
+    out = run("corpus.py", str(tmp_path), "--resolution", "64", "--set", "quality=draft",
+              "--set", "bake.sim_triangles=300")
+    assert out.strip().splitlines()[0].startswith("box.obj: ok;"), out
+    assert out.strip().splitlines()[-1] == "baked: 1/1"
 
 
 def test_bench_sim_quick():
