@@ -15,10 +15,11 @@ Modules: :mod:`sim.mesh` (the cracking mesh), :mod:`sim.geometry` (frames, β),
 orientation moments, tortuosity, junction angles — the claims as numbers),
 :mod:`sim.isomesh` (isotropic simulation meshes conforming to a parameter mesh),
 :mod:`sim.constraints` (bonded layers, symmetric and held boundaries: projectors of the
-virtual displacement).
+virtual displacement), :mod:`sim.periodic` (the flat-torus domain of tileable materials:
+its mesh, the minimum image, the periodic crack graph).
 """
 
-from . import boundary, post, primitives
+from . import boundary, periodic, post, primitives
 from .crack import CrackPolicy
 from .fields import (CurvatureBias, CurvatureScale, Directional, Impact, Masked, Noisy, Rings,
                      StressField, UniformShrinkage)
@@ -32,5 +33,5 @@ __all__ = [
     "CRACK", "FIXED", "FREE", "CrackEvent", "CrackMesh", "CrackPolicy", "CurvatureBias",
     "CurvatureScale", "Directional", "Frame", "Impact", "Masked", "Noisy", "Rings",
     "SimParams", "SimResult", "Simulation", "StressField", "UniformShrinkage", "boundary",
-    "finish_cracks", "frames", "post", "primitives", "simulate", "validate",
+    "finish_cracks", "frames", "periodic", "post", "primitives", "simulate", "validate",
 ]

@@ -143,12 +143,11 @@ def _hold(mesh: CrackMesh, v: int, Pv: np.ndarray, across: bool) -> np.ndarray:
     (along), normalised; the eigenvectors of ``Σ c cᵀ`` whose eigenvalue exceeds
     ``CORNER_EIG`` are held: one on a straight or gently bent boundary, two at a corner.
     """
-    pos = mesh.positions
     S = np.zeros((3, 3))
     for z in mesh.boundary_neighbours(v):
         if mesh.is_crack_edge(v, z):
             continue
-        c = pos[z] - pos[v]
+        c = mesh.offset(v, z)
         if across:
             c = np.cross(c, mesh.normals()[mesh.faces_on_edge(v, z)[0]])
         ln = np.linalg.norm(c)

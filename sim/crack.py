@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import CrackMesh
+from .periodic import min_image
 from .separation import pack_outer
 
 ON_PLANE_TOL = 1e-9  #: relative distance below which a vertex lies on the crack plane
@@ -87,16 +88,33 @@ def _tri_area(P, f_vertices) -> float:
 
 
 class _Points:
-    """Vertex positions as tuples of floats, converted on first use (fast small math)."""
+    """Vertex positions as tuples of floats, converted on first use (fast small math).
 
-    def __init__(self, pos: np.ndarray):
+    On a periodic domain (:mod:`sim.periodic`) every point is returned at its minimum
+    image relative to the node being cracked (``origin``): crack insertion only looks at
+    the node's fan and the faces on the edges it crosses, all within a few edges of the
+    node, so the unwrapped neighbourhood is exact and the border is never seen.
+    """
+
+    def __init__(self, pos: np.ndarray, period=None, origin: int = -1):
         self._pos = pos
         self._cache: dict[int, tuple] = {}
+        self._period = period
+        self._origin = pos[origin].copy() if period is not None else None
+
+    @classmethod
+    def around(cls, mesh: CrackMesh, v: int) -> "_Points":
+        return cls(mesh._pos, mesh.period, v)
 
     def __getitem__(self, v: int) -> tuple:
         p = self._cache.get(v)
         if p is None:
-            p = self._cache[v] = tuple(self._pos[v].tolist())
+            if self._period is None:
+                p = tuple(self._pos[v].tolist())
+            else:
+                o = self._origin
+                p = tuple((o + min_image(self._pos[v] - o, self._period)).tolist())
+            self._cache[v] = p
         return p
 
 
@@ -126,7 +144,7 @@ def tangent_normal(mesh: CrackMesh, v: int, normal) -> np.ndarray | None:
 def find_candidates(mesh: CrackMesh, v: int, normal, policy: CrackPolicy,
                     P: _Points | None = None) -> list[_Candidate]:
     """Crossings of the plane (v, normal) with v's fan, after θ₁ and area snapping."""
-    P = P or _Points(mesh._pos)
+    P = P or _Points.around(mesh, v)
     n = tuple(float(x) for x in normal)
     pv = P[v]
     edges = mesh.vertex_edges(v)  # neighbour → number of faces on the actual edge
@@ -181,7 +199,7 @@ def find_candidates(mesh: CrackMesh, v: int, normal, policy: CrackPolicy,
 
 def choose_targets(mesh: CrackMesh, v: int, normal, policy: CrackPolicy) -> list[_Candidate]:
     """Apply θ₂ (no back-cracking) and the one-way / two-way rule to the candidates."""
-    P = _Points(mesh._pos)
+    P = _Points.around(mesh, v)
     cands = find_candidates(mesh, v, normal, policy, P)
     if not cands:
         return []

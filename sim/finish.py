@@ -32,11 +32,10 @@ TIP_ANGLE_DEG = 270.0  #: §5: a reflex angle above this between crack edges is 
 def material_angle(mesh: CrackMesh, v: int) -> float:
     """Sum of the corner angles of v's faces (degrees): 360 inside, 180 on a straight edge."""
     total = 0.0
-    P = mesh.positions
     for f in mesh.vf[v]:
         fv = mesh.faces[f].tolist()
         k = fv.index(v)
-        a, b = P[fv[(k + 1) % 3]] - P[v], P[fv[(k + 2) % 3]] - P[v]
+        a, b = mesh.offset(v, fv[(k + 1) % 3]), mesh.offset(v, fv[(k + 2) % 3])
         c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
         total += math.degrees(math.acos(max(-1.0, min(1.0, c))))
     return total
@@ -64,8 +63,7 @@ def _heading_normal(mesh: CrackMesh, v: int) -> np.ndarray | None:
     bn = mesh.boundary_neighbours(v)
     if len(bn) != 2:
         return None
-    P = mesh.positions
-    d = [(P[z] - P[v]) / np.linalg.norm(P[z] - P[v]) for z in bn]
+    d = [mesh.offset(v, z) / np.linalg.norm(mesh.offset(v, z)) for z in bn]
     back = d[0] + d[1]  # points into the opening (toward the crack)
     if np.linalg.norm(back) < 1e-9:  # a straight slit's tip: both edges coincide
         back = d[0]

@@ -33,6 +33,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .periodic import min_image as _min_image
+
 # Below this squared area (relative to the squared edge lengths) a triangle is degenerate.
 DEGENERATE_REL_AREA = 1e-14
 
@@ -138,8 +140,7 @@ def _clamp_singular_values(G, thr):
 W_G, W_F, W_AREA, W_COLS = 0, 6, 12, 13
 
 
-@nb.njit(cache=True)
-def update_elements(pos, faces, idx, E, W, clamp_mask, clamp, init_frame):
+def update_elements(pos, faces, idx, E, W, clamp_mask, clamp, init_frame, period=None):
     """Recompute geometry of the faces in ``idx`` in place.
 
     Parameters
@@ -152,14 +153,36 @@ def update_elements(pos, faces, idx, E, W, clamp_mask, clamp, init_frame):
     clamp_mask : (M,) bool — which faces get β conditioning.
     clamp : float — singular-value threshold (1/length).
     init_frame : bool — compute the paper's frame (input faces) or keep the stored one.
+    period : (Lx, Ly) or None — on a periodic domain (:mod:`sim.periodic`) the corners
+        are taken at their minimum image relative to corner 0, so faces crossing the
+        tile's border get their true shape; everything downstream (relaxation,
+        separation) sees only W.
     """
+    per = np.zeros(2) if period is None else np.asarray(period, dtype=np.float64)
+    _update_elements(pos, faces, idx, E, W, clamp_mask, clamp, init_frame, per)
+
+
+@nb.njit(cache=True)
+def _min_image_corner(p1, p, period):
+    q = p.copy()
+    for r in range(2):
+        q[r] -= period[r] * np.round((p[r] - p1[r]) / period[r])
+    return q
+
+
+@nb.njit(cache=True)
+def _update_elements(pos, faces, idx, E, W, clamp_mask, clamp, init_frame, period):
     G = np.empty((3, 2))
     F = np.empty((3, 2))
+    periodic = period[0] > 0.0
     for k in range(idx.shape[0]):
         f = idx[k]
         p1 = pos[faces[f, 0]]
         p2 = pos[faces[f, 1]]
         p3 = pos[faces[f, 2]]
+        if periodic:
+            p2 = _min_image_corner(p1, p2, period)
+            p3 = _min_image_corner(p1, p3, period)
         if init_frame:
             _frame_from_edges(p1, p2, p3, E[f])
         thr = clamp if clamp_mask[f] else 0.0
@@ -175,14 +198,16 @@ def singular_values(G: np.ndarray) -> np.ndarray:
     return np.linalg.svd(G, compute_uv=False)
 
 
-def triangle_areas(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Areas (M,) of triangles ``faces`` (M, 3) over ``pos`` (N, 3)."""
-    a = pos[faces[:, 1]] - pos[faces[:, 0]]
-    b = pos[faces[:, 2]] - pos[faces[:, 0]]
+def triangle_areas(pos: np.ndarray, faces: np.ndarray, period=None) -> np.ndarray:
+    """Areas (M,) of triangles ``faces`` (M, 3) over ``pos`` (N, 3) (minimum-image edges
+    with ``period``, :mod:`sim.periodic`)."""
+    a = _min_image(pos[faces[:, 1]] - pos[faces[:, 0]], period)
+    b = _min_image(pos[faces[:, 2]] - pos[faces[:, 0]], period)
     return 0.5 * np.linalg.norm(np.cross(a, b), axis=1)
 
 
-def mean_edge_length(pos: np.ndarray, faces: np.ndarray) -> float:
+def mean_edge_length(pos: np.ndarray, faces: np.ndarray, period=None) -> float:
     """Mean length of the face edges (each interior edge counted twice)."""
-    e = pos[np.roll(faces, -1, axis=1)] - pos[faces]
+    e = _min_image(pos[np.roll(faces, -1, axis=1)] - pos[faces], period)
     return float(np.linalg.norm(e, axis=2).mean())
+

@@ -8,16 +8,21 @@
   input area (crack insertion guarantees ``min_area_fraction``, 0.02 by default);
 * corner barycentric coordinates lie in their parameter face (≥ −1e-9) and sum to 1
   (± 1e-9), and — when the mesh lies on its parameter mesh — reproduce the corner's
-  position within 1e-9 × the mesh size;
+  position within 1e-9 × the mesh size (modulo the period on a periodic domain, where
+  corners of faces crossing the cell's diagonal or border may reach slightly outside
+  their parameter triangle: :mod:`sim.periodic`);
 * stress is finite; vertex → face lists match the faces;
 * every crack edge separates two faces with distinct vertices (a real free boundary).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .mesh import AREA_FLOOR, BARY_TOL, POS_TOL, CrackMesh
+from .periodic import min_image, unwrapped_face_corners
 
 
 def validate(mesh: CrackMesh) -> None:
@@ -46,8 +51,8 @@ def validate(mesh: CrackMesh) -> None:
             r = mesh.root[faces[f]]
             assert key[0] in r and key[1] in r, f"edge map: face {f} lacks edge {key}"
     assert total == 3 * M, "edge map does not list every face edge once"
-    # areas
-    p = mesh.positions[faces]
+    # areas (minimum-image edges on a periodic domain)
+    p = unwrapped_face_corners(mesh.positions, faces, mesh.period)
     area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     made = mesh._cracked[:M]
     if made.any():
@@ -56,12 +61,17 @@ def validate(mesh: CrackMesh) -> None:
             f"sliver: a cracked face has area {small:.3g} < {AREA_FLOOR} × mean input area"
     # parameterisation
     b = mesh.corner_bary
-    assert b.min() >= -BARY_TOL, f"barycentric coordinate {b.min():.3g} outside its face"
+    lo = -BARY_TOL
+    if mesh.period is not None:
+        # faces crossing the cell's diagonal or border reach out of their parameter
+        # triangle by less than two input edge lengths (sim.periodic)
+        lo -= 2.0 * mesh.mean_edge_length * math.sqrt(2.0) / float(mesh.period.min())
+    assert b.min() >= lo, f"barycentric coordinate {b.min():.3g} outside its face"
     assert np.abs(b.sum(axis=2) - 1.0).max() <= BARY_TOL, "barycentric coordinates do not sum to 1"
     if mesh.param_positions is not None:
         pf = mesh.param_faces[mesh.face_param]  # (M, 3) parameter vertices
         rec = np.einsum("mkj,mjd->mkd", b, mesh.param_positions[pf])
-        err = np.abs(rec - p).max()
+        err = np.abs(min_image(rec - p, mesh.period)).max()
         assert err <= POS_TOL * mesh.size, f"barycentric coordinates miss the position by {err:.3g}"
     assert np.all(np.isfinite(mesh.stress)), "non-finite stress"
     # cracks are free boundaries with matched sides

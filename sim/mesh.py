@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import geometry, separation
+from . import geometry, periodic, separation
 
 # Vertex boundary flags (bit mask).
 FREE = 1  #: on an open mesh boundary, free (§4.1: needs no special treatment)
@@ -67,6 +67,9 @@ class SimResult:
     crack_pass : (E,) int64 — pass index of that event.
     tips : (T,) int64 — crack-tip vertices.
     n_events, n_relax_steps : int; sim_time : float; stop_reason : str.
+    period : (Lx, Ly) or None — the periodic cell of a flat-torus domain
+        (:mod:`sim.periodic`): positions are wrapped into it and every edge vector is
+        the minimum image.  None for an ordinary mesh.
     """
 
     positions: np.ndarray
@@ -89,10 +92,15 @@ class SimResult:
     n_relax_steps: int
     sim_time: float
     stop_reason: str
+    period: tuple[float, float] | None = None
 
     def crack_segments(self) -> np.ndarray:
-        """(E, 2, 3) end points of every crack edge."""
-        return self.positions[self.crack_roots]
+        """(E, 2, 3) end points of every crack edge (on a periodic domain the second end
+        is the first plus the minimum-image offset, so it may lie outside the cell)."""
+        s = self.positions[self.crack_roots]
+        if self.period is not None:
+            s[:, 1] = s[:, 0] + periodic.min_image(s[:, 1] - s[:, 0], self.period)
+        return s
 
     def crack_length(self) -> float:
         """Total length of all crack edges (mesh units)."""
@@ -130,11 +138,16 @@ class CrackMesh:
         singular value of the input faces' β (§4.3).
     condition_input : bool — also condition input faces above the threshold (slivers of
         a simplified mesh); the paper conditions only faces made by cracking (default).
+    period : (Lx, Ly), optional — a periodic domain (flat torus, :mod:`sim.periodic`):
+        positions are wrapped into [0, Lx) × [0, Ly) and every edge vector is taken at
+        its minimum image, here, in crack insertion and in ``sim.post``.  Every face must
+        be far smaller than the period.
     """
 
     def __init__(self, positions, faces, *, face_param=None, corner_bary=None,
                  param_positions=None, param_faces=None, fixed=None,
-                 beta_clamp_factor: float = 3.0, condition_input: bool = False):
+                 beta_clamp_factor: float = 3.0, condition_input: bool = False,
+                 period=None):
         pos = np.ascontiguousarray(positions, dtype=np.float64)
         fcs = np.ascontiguousarray(faces, dtype=np.int64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 3:
@@ -149,7 +162,15 @@ class CrackMesh:
         if beta_clamp_factor <= 0:
             raise ValueError(f"beta_clamp_factor: expected > 0, got {beta_clamp_factor}")
         N, M = pos.shape[0], fcs.shape[0]
-        areas = geometry.triangle_areas(pos, fcs)
+        self.period = periodic.as_period(period)
+        if self.period is not None:
+            pos = periodic.wrap(pos, self.period)
+            longest = float(np.linalg.norm(periodic.min_image(
+                pos[np.roll(fcs, -1, axis=1)] - pos[fcs], self.period), axis=2).max())
+            if longest > 0.25 * self.period.min():
+                raise ValueError(f"faces: expected edges shorter than a quarter of the period "
+                                 f"{tuple(self.period)} (minimum image), found {longest:g}")
+        areas = geometry.triangle_areas(pos, fcs, self.period)
         ext = float(np.ptp(pos, axis=0).max())
         self.size = ext if ext > 0 else 1.0
         bad = np.nonzero(areas <= 1e-12 * self.size**2)[0]
@@ -226,10 +247,10 @@ class CrackMesh:
 
         # geometry of the input, β threshold from its mean singular value (§4.3)
         geometry.update_elements(self._pos, self._faces, np.arange(M, dtype=np.int64), self._E,
-                                 self._W, self._cracked, 0.0, True)
+                                 self._W, self._cracked, 0.0, True, self.period)
         self._normal[:M] = np.cross(self._E[:M, :, 0], self._E[:M, :, 1])
         self.mean_input_area = float(self.area.mean())
-        self.mean_edge_length = geometry.mean_edge_length(pos, fcs)
+        self.mean_edge_length = geometry.mean_edge_length(pos, fcs, self.period)
         sv = geometry.singular_values(self.G)
         self.beta_clamp = float(beta_clamp_factor * sv.mean())
         # The paper conditions only faces made by cracking.  With condition_input, input
@@ -239,7 +260,8 @@ class CrackMesh:
         if len(slivers):
             self._clamped[slivers] = True
             geometry.update_elements(self._pos, self._faces, slivers.astype(np.int64), self._E,
-                                     self._W, self._clamped, self.beta_clamp, False)
+                                     self._W, self._clamped, self.beta_clamp, False,
+                                     self.period)
         ptr, inc = separation.incident_csr(self.faces, N)
         separation.fan_response(self.faces, self.W, np.arange(N, dtype=np.int64), ptr, inc,
                                 self._kappa)
@@ -324,8 +346,14 @@ class CrackMesh:
         return self._bary[: self.n_faces]
 
     def centroids(self) -> np.ndarray:
-        """(M, 3) face centroids."""
+        """(M, 3) face centroids (of the unwrapped faces, wrapped into the periodic cell)."""
+        if self.period is not None:
+            return periodic.face_centroids(self.positions, self.faces, self.period)
         return self.positions[self.faces].mean(axis=1)
+
+    def offset(self, u, w) -> np.ndarray:
+        """Edge vector(s) ``p_w − p_u`` (minimum image on a periodic domain)."""
+        return periodic.min_image(self._pos[w] - self._pos[u], self.period)
 
     def normals(self) -> np.ndarray:
         """(M, 3) unit face normals (e1 × e2 of each frame)."""
@@ -373,7 +401,8 @@ class CrackMesh:
     def face_area_now(self, f: int) -> float:
         """Area of face f from current positions (valid even before update_geometry)."""
         p = self._pos[self._faces[f]]
-        return 0.5 * float(np.linalg.norm(np.cross(p[1] - p[0], p[2] - p[0])))
+        a, b = periodic.min_image(p[1:] - p[0], self.period)
+        return 0.5 * float(np.linalg.norm(np.cross(a, b)))
 
     def _check_manifold(self) -> None:
         for key, fl in self.edge_faces.items():
@@ -464,7 +493,8 @@ class CrackMesh:
             groups.setdefault((ends[0], ends[1]), []).append(f)
         order = sorted(groups, key=lambda p: 0 if primary_face in groups[p] else 1)
         is_crack = key in self.crack_index
-        x = self._pos[a] + t * (self._pos[b] - self._pos[a])
+        # on a periodic domain: along the minimum image, wrapped back into the cell
+        x = periodic.wrap(self._pos[a] + t * self.offset(a, b), self.period)
         boundary = len(faces) == 1 and not is_crack
         new: list[int] = []
         for ua, ub in order:
@@ -582,7 +612,7 @@ class CrackMesh:
         idx = np.fromiter(sorted(self._dirty), dtype=np.int64)
         self._dirty.clear()
         geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._clamped,
-                                 self.beta_clamp, False)
+                                 self.beta_clamp, False, self.period)
         verts = np.unique(self._faces[idx])
         self.changed_vertices.update(verts.tolist())
         lists = [self.vf[v] for v in verts.tolist()]
@@ -639,4 +669,5 @@ class CrackMesh:
             crack_pass=self._ce_pass[:E].copy(),
             tips=np.fromiter(self.tips, dtype=np.int64, count=len(self.tips)),
             n_events=n_events, n_relax_steps=n_relax_steps, sim_time=sim_time,
-            stop_reason=stop_reason)
+            stop_reason=stop_reason,
+            period=None if self.period is None else tuple(float(x) for x in self.period))

@@ -21,6 +21,10 @@ Measures
   90 ± 30°) is the signature of sequential cracking (Goehring et al., Soft Matter 2010).
 * :func:`length_share_within` — share of crack length within an angle of given
   reference directions (grain, radius, a boundary's normal).
+
+On a periodic domain (a tile, :mod:`sim.periodic`) the points are wrapped into the cell;
+the measures that take differences of points accept ``period=(Lx, Ly)`` and use the
+minimum image, so a crack crossing the tile's border is one crack (``SimResult.period``).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
+
+from .periodic import min_image
 
 T_JUNCTION_STRAIGHT_DEG = 150.0  #: the through-going pair of a T is at least this straight
 T_JUNCTION_SIDE_DEG = (60.0, 120.0)  #: and the branch meets it within 90 ± 30°
@@ -49,10 +55,11 @@ def crack_graph(result) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(result.positions, np.float64)[used], edges.reshape(-1, 2).astype(np.int64)
 
 
-def segments(points: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def segments(points: np.ndarray, edges: np.ndarray, period=None
+             ) -> tuple[np.ndarray, np.ndarray]:
     """(E, d) unit directions and (E,) lengths of the crack edges (zero-length edges get a
-    zero direction)."""
-    d = points[edges[:, 1]] - points[edges[:, 0]]
+    zero direction; minimum-image edges with ``period``)."""
+    d = min_image(points[edges[:, 1]] - points[edges[:, 0]], period)
     L = np.linalg.norm(d, axis=1)
     return d / np.where(L > 0, L, 1.0)[:, None], L
 
@@ -166,7 +173,17 @@ def chain_index(n_edges: int, chain_list) -> np.ndarray:
     return idx
 
 
-def tortuosity(points: np.ndarray, chain_list, min_edges: int = 2) -> float:
+def chain_points(points: np.ndarray, verts, period=None) -> np.ndarray:
+    """(k, d) the points of a chain, unwrapped along it with ``period`` (each step at its
+    minimum image), so a chain crossing a tile's border is contiguous."""
+    p = np.asarray(points, np.float64)[verts]
+    if period is None or p.shape[0] < 2:
+        return p
+    steps = min_image(np.diff(p, axis=0), period)
+    return np.concatenate([p[:1], p[:1] + np.cumsum(steps, axis=0)])
+
+
+def tortuosity(points: np.ndarray, chain_list, min_edges: int = 2, period=None) -> float:
     """Length-weighted mean of path length / chord over open chains of at least
     ``min_edges`` edges (closed loops and zero chords are skipped); 1 for straight cracks.
     NaN when no chain qualifies."""
@@ -174,7 +191,7 @@ def tortuosity(points: np.ndarray, chain_list, min_edges: int = 2) -> float:
     for verts, es in chain_list:
         if len(es) < min_edges or verts[0] == verts[-1]:
             continue
-        p = points[verts]
+        p = chain_points(points, verts, period)
         path = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
         chord = float(np.linalg.norm(p[-1] - p[0]))
         if chord > 0:
@@ -183,12 +200,12 @@ def tortuosity(points: np.ndarray, chain_list, min_edges: int = 2) -> float:
     return num / den if den > 0 else float("nan")
 
 
-def turning_rate(points: np.ndarray, chain_list) -> float:
+def turning_rate(points: np.ndarray, chain_list, period=None) -> float:
     """Σ |turning angle| at the inner vertices of every chain / Σ chain length (radians
     per mesh unit): how jagged the cracks are, independent of how long they grow."""
     turn = length = 0.0
     for verts, _ in chain_list:
-        p = points[verts]
+        p = chain_points(points, verts, period)
         d = np.diff(p, axis=0)
         L = np.linalg.norm(d, axis=1)
         length += float(L.sum())
@@ -200,27 +217,30 @@ def turning_rate(points: np.ndarray, chain_list) -> float:
     return turn / length if length > 0 else float("nan")
 
 
-def _branch_direction(points, adj, v, w, e, reach):
+def _branch_direction(points, adj, v, w, e, reach, period=None):
     """Unit direction from junction v along the branch starting with edge (v, w), to the
     first point at least ``reach`` away along it (or the branch's last point)."""
     prev, cur, s = v, w, 0.0
     seen = {e}
-    s += float(np.linalg.norm(points[w] - points[v]))
+    acc = min_image(points[w] - points[v], period)  # unwrapped offset from v
+    s += float(np.linalg.norm(acc))
     while s < reach and len(adj[cur]) == 2:
         (x, ex), (y, ey) = adj[cur]
         nxt, en = (x, ex) if ex not in seen else (y, ey)
         if en in seen:
             break
         seen.add(en)
-        s += float(np.linalg.norm(points[nxt] - points[cur]))
+        step = min_image(points[nxt] - points[cur], period)
+        s += float(np.linalg.norm(step))
+        acc = acc + step
         prev, cur = cur, nxt
-    d = points[cur] - points[v]
+    d = points[cur] - points[v] if period is None else acc
     n = np.linalg.norm(d)
     return d / n if n > 0 else d
 
 
 def junction_angles(points: np.ndarray, edges: np.ndarray, reach: float,
-                    normals: np.ndarray | None = None) -> np.ndarray:
+                    normals: np.ndarray | None = None, period=None) -> np.ndarray:
     """(J, 3) angles (degrees, each row sorted descending, summing to 360) between the
     three branches of every degree-3 junction, measured about the surface normal.
 
@@ -230,6 +250,7 @@ def junction_angles(points: np.ndarray, edges: np.ndarray, reach: float,
     reach : each branch's direction is taken to the point this far along it (mesh units;
         a few edge lengths smooths the mesh's zig-zag).
     normals : (P, 3) surface normals at the points (default +z: a planar network).
+    period : (Lx, Ly) of a periodic domain, or None.
     """
     edges = np.asarray(edges, np.int64).reshape(-1, 2)
     adj = _adjacency(edges)
@@ -241,7 +262,7 @@ def junction_angles(points: np.ndarray, edges: np.ndarray, reach: float,
         if len(adj[v]) != 3:
             continue
         n = np.array((0.0, 0.0, 1.0)) if normals is None else np.asarray(normals[v], np.float64)
-        dirs = np.array([_branch_direction(P, adj, v, w, e, reach) for w, e in adj[v]])
+        dirs = np.array([_branch_direction(P, adj, v, w, e, reach, period) for w, e in adj[v]])
         th = np.sort(planar_angles(dirs, _any_perp(n), n))
         gaps = np.degrees(np.diff(np.concatenate([th, th[:1] + 2 * np.pi])))
         rows.append(np.sort(gaps)[::-1])

@@ -60,6 +60,7 @@ from .constraints import Projectors
 from .crack import CrackPolicy, crack_node
 from .fields.base import StressField
 from .mesh import CrackMesh, SimResult
+from .periodic import min_image
 
 
 OPEN_BOUNDARIES = ("free", "symmetric")
@@ -303,7 +304,8 @@ class Simulation:
                 v = int(v)
                 if picked >= params.max_cracks_per_round or events >= params.max_events:
                     break
-                if picked and np.min(np.linalg.norm(picked_pos - m.positions[v], axis=1)) < sep:
+                if picked and np.min(np.linalg.norm(min_image(picked_pos - m.positions[v], m.period),
+                                                     axis=1)) < sep:
                     continue
                 if any(f in m.dirty_faces for f in m.vf[v]):
                     continue  # its fan changed this round: its ζ is stale

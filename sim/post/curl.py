@@ -113,7 +113,7 @@ def curl(result: SimResult, widened: Widened, lift: float = 0.5, falloff: float 
             ring[new] = k
     if smooth and rim.size:
         height = smooth_on_edges(height, vertex_edges(result.faces), int(smooth))
-    n = vertex_normals(pos, result.faces)
+    n = vertex_normals(pos, result.faces, period=result.period)
     return Curl(positions=pos + height[:, None] * n, height=height, ring=ring)
 
 

@@ -17,6 +17,10 @@ displacement, so the two sides of a crack move apart while uncracked regions mov
 continuous field.  Inverted or poor triangles that a large γ may produce are tolerated,
 as in the paper ("Poorly shaped or inverted triangles that may result do not create
 difficulties at this stage"); :func:`widen_to` picks γ from a target crack width.
+
+On a periodic domain (``SimResult.period``, :mod:`sim.periodic`) every edge vector,
+face normal and crack-side midpoint is taken at its minimum image; widened positions may
+then leave the cell by the displacement (draw faces with ``unwrapped_face_corners``).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh import SimResult
+from ..periodic import face_cross, midpoints, min_image, unwrapped_face_corners
 
 
 @dataclass(frozen=True)
@@ -66,7 +71,7 @@ def require_positions(positions, n: int, name: str) -> np.ndarray:
 
 
 def vertex_normals(positions: np.ndarray, faces: np.ndarray,
-                   group: np.ndarray | None = None) -> np.ndarray:
+                   group: np.ndarray | None = None, period=None) -> np.ndarray:
     """Area-weighted unit vertex normals.
 
     Parameters
@@ -76,14 +81,14 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray,
     group : (N,) int64, optional — accumulate over vertices with the same group id (e.g.
         ``SimResult.vertex_root``, so both sides of a crack share one normal); the normal
         of vertex ``v`` is then that of ``group[v]``'s group.
+    period : (Lx, Ly) or None — minimum-image edges on a periodic domain.
 
     Returns
     -------
     (N, 3) float64 — Σ over incident faces of (p1 − p0) × (p2 − p0) (twice the area times
     the unit normal), normalised; rows of vertices without faces are zero.
     """
-    p = positions[faces]
-    fn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    fn = face_cross(positions, faces, period)
     ids = faces if group is None else group[faces]
     acc = np.zeros((positions.shape[0], 3))
     for k in range(3):
@@ -101,7 +106,7 @@ def surface_displacement(result: SimResult) -> np.ndarray:
     original positions (each crack side from its own faces).
     """
     require_result(result)
-    n = vertex_normals(result.positions, result.faces)
+    n = vertex_normals(result.positions, result.faces, period=result.period)
     d = result.displacement
     return d - np.einsum("ij,ij->i", d, n)[:, None] * n
 
@@ -120,9 +125,13 @@ def crack_openings(result: SimResult, positions) -> np.ndarray:
     """
     require_result(result)
     p = require_positions(positions, result.positions.shape[0], "positions")
-    ma = p[result.crack_side_a].mean(axis=1)
-    mb = p[result.crack_side_b].mean(axis=1)
-    return np.linalg.norm(ma - mb, axis=1)
+    if result.period is None:
+        ma = p[result.crack_side_a].mean(axis=1)
+        mb = p[result.crack_side_b].mean(axis=1)
+        return np.linalg.norm(ma - mb, axis=1)
+    ma = midpoints(p, result.crack_side_a, result.period)
+    mb = midpoints(p, result.crack_side_b, result.period)
+    return np.linalg.norm(min_image(ma - mb, result.period), axis=1)
 
 
 def widen(result: SimResult, gamma: float) -> Widened:
@@ -181,7 +190,11 @@ def widen_to(result: SimResult, max_gap: float, shape: "GapShape | None" = None)
         raise ValueError("result: expected at least one crack edge to widen, got none")
     t = surface_displacement(result) if shape is None else shaped_displacement(result, shape)
     sa, sb = result.crack_side_a, result.crack_side_b
-    d0 = result.positions[sa].mean(axis=1) - result.positions[sb].mean(axis=1)
+    if result.period is None:
+        d0 = result.positions[sa].mean(axis=1) - result.positions[sb].mean(axis=1)
+    else:
+        d0 = min_image(midpoints(result.positions, sa, result.period)
+                       - midpoints(result.positions, sb, result.period), result.period)
     d1 = t[sa].mean(axis=1) - t[sb].mean(axis=1)
     a = np.einsum("ij,ij->i", d1, d1)
     b = 2.0 * np.einsum("ij,ij->i", d0, d1)
@@ -266,8 +279,8 @@ def open_boundary_hold(result: SimResult, vectors: np.ndarray) -> np.ndarray:
     if sel.size == 0:
         return out
     P = result.positions
-    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-    c = np.cross(P[w[sel]] - P[u[sel]], fn[sel // 3])
+    fn = face_cross(P, F, result.period)
+    c = np.cross(min_image(P[w[sel]] - P[u[sel]], result.period), fn[sel // 3])
     c /= np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-300)
     S = np.zeros((N, 3, 3))
     cc = np.einsum("ki,kj->kij", c, c)
@@ -326,7 +339,7 @@ def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.n
     inv = inv.reshape(-1, 2)
     nR = R.size
     w = np.bincount(inv.ravel(), np.repeat(open_e, 2), nR) / np.bincount(inv.ravel(), None, nR)
-    seg = np.linalg.norm(P[roots[:, 1]] - P[roots[:, 0]], axis=1)
+    seg = np.linalg.norm(min_image(P[roots[:, 1]] - P[roots[:, 0]], result.period), axis=1)
     A = coo_matrix((np.concatenate([seg, seg]), (np.concatenate([inv[:, 0], inv[:, 1]]),
                                                   np.concatenate([inv[:, 1], inv[:, 0]]))),
                    shape=(nR, nR)).tocsr()
@@ -351,16 +364,17 @@ def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.n
     idx = root_of[result.vertex_root]
     copies = np.nonzero(idx >= 0)[0]
     F = result.faces
-    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    corners = unwrapped_face_corners(P, F, result.period)
+    fn = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     area = 0.5 * np.linalg.norm(fn, axis=1)
-    cen = P[F].mean(axis=1)
+    cen = corners.mean(axis=1)
     into = np.zeros((N, 3))
     for k in range(3):
-        np.add.at(into, F[:, k], area[:, None] * (cen - P[F[:, k]]))
-    nrm = vertex_normals(P, F, result.vertex_root)
+        np.add.at(into, F[:, k], area[:, None] * (cen - corners[:, k]))
+    nrm = vertex_normals(P, F, result.vertex_root, result.period)
     # along a crack (root of crack degree 1 or 2) the sides part perpendicular to it;
     # at junctions each copy moves into its own wedge
-    d = P[roots[:, 1]] - P[roots[:, 0]]
+    d = min_image(P[roots[:, 1]] - P[roots[:, 0]], result.period)
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
     T = np.zeros((nR, 3, 3))  # the crack line at a root: main axis of its edges' directions
     dd = np.einsum("ki,kj->kij", d, d)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mesh import SimResult
+from ..periodic import face_centroids, unwrapped_face_corners
 from .gaps import require_result
 
 
@@ -126,12 +127,13 @@ def thin_crack_data(result: SimResult, no_crack_distance: float = math.inf) -> T
         out_f[ix] = np.column_stack([F[sf, k], F[sf, (k + 1) % 3], cent_id])
         out_e[ix] = ce[sf, k]
         kloc[ix] = 0  # the child's edge 0 is the parent's edge k
-    positions = np.concatenate([P, P[F[sf]].mean(axis=1)])
+    positions = np.concatenate([P, face_centroids(P, F[sf], result.period)])
 
     rows = np.arange(Mo)
-    a = positions[out_f[rows, kloc]]
-    b = positions[out_f[rows, (kloc + 1) % 3]]
-    dist = point_segment_distance(positions[out_f], a[:, None], b[:, None])
+    corners = unwrapped_face_corners(positions, out_f, result.period)  # min image
+    a = corners[rows, kloc]
+    b = corners[rows, (kloc + 1) % 3]
+    dist = point_segment_distance(corners, a[:, None], b[:, None])
     dist[rows, kloc] = 0.0
     dist[rows, (kloc + 1) % 3] = 0.0
     dist[out_e < 0] = ncd

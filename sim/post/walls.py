@@ -107,7 +107,8 @@ def side_walls(result: SimResult, widened, depth: float, proportional: bool = Fa
     bot_local = bot_local.reshape(-1, 2)[edge_of] + rim_ids.size
 
     # bottom: original crack line moved inward along the root normal
-    n_root = vertex_normals(result.positions, result.faces, result.vertex_root)[bot_ids]
+    n_root = vertex_normals(result.positions, result.faces, result.vertex_root,
+                            result.period)[bot_ids]
     if proportional:
         open_e = crack_openings(result, rim_pos)
         s = np.zeros(N)
