@@ -288,6 +288,8 @@ def test_post_processing_across_the_border(tiles):
     wid = post.widen_to(res, gap, post.GapShape())
     op = post.crack_openings(res, wid.positions)
     assert_allclose(op.max(), gap, rtol=1e-9)  # a wrap error would open ~L
+    # positions wrapped back into the cell measure the same openings (minimum image)
+    assert_allclose(post.crack_openings(res, periodic.wrap(wid.positions, L)), op, atol=1e-12)
     # every face of the widened surface keeps its size (no face stretched across the cell)
     c = periodic.unwrapped_face_corners(wid.positions, res.faces, L)
     assert np.linalg.norm(c[:, 1:] - c[:, :1], axis=2).max() < 4 * H
@@ -320,7 +322,6 @@ def _stats(res, margin):
     pts, edges = network.crack_graph(res)
     per = res.period
     d, lengths = network.segments(pts, edges, per)
-    mid = network.chain_points(pts, [0], per)  # noqa: F841 (API smoke)
     mid = pts[edges[:, 0]] + 0.5 * periodic.min_image(pts[edges[:, 1]] - pts[edges[:, 0]], per)
     if per is None:
         inner = np.all((mid[:, :2] > margin) & (mid[:, :2] < 1 - margin), axis=1)
