@@ -353,7 +353,11 @@ class CrackMesh:
 
     def offset(self, u, w) -> np.ndarray:
         """Edge vector(s) ``p_w − p_u`` (minimum image on a periodic domain)."""
-        return periodic.min_image(self._pos[w] - self._pos[u], self.period)
+        d = self._pos[w] - self._pos[u]
+        if self.period is not None:  # inline: called per fan corner in crack insertion
+            L = self.period
+            d[..., :2] -= L * np.round(d[..., :2] / L)
+        return d
 
     def normals(self) -> np.ndarray:
         """(M, 3) unit face normals (e1 × e2 of each frame)."""

@@ -47,7 +47,8 @@ import numpy as np
 
 MIN_EDGES_PER_PERIOD = 8.0  #: the period must be ≥ this × the edge length (min image exact)
 RELAX_ITERATIONS = 12  #: repulsion steps of the blue noise (as sim.isomesh's tile)
-MARGIN_EDGES = 5.0  #: periodic copies within this × h of the cell enter the Delaunay call
+MARGIN_EDGES = 3.0  #: periodic copies within this × h of the cell enter the Delaunay call
+#: (blue noise has circumradii about h; a margin that proves too small is retried in full)
 
 
 # ---------------------------------------------------------------- minimum image
@@ -62,13 +63,21 @@ def as_period(period) -> np.ndarray | None:
     return p
 
 
+def _period_fast(period) -> np.ndarray:
+    """``as_period`` without re-checking an already checked (2,) float64 array (these
+    helpers run per vertex in crack insertion)."""
+    if isinstance(period, np.ndarray) and period.shape == (2,) and period.dtype == np.float64:
+        return period
+    return as_period(period)
+
+
 def min_image(d, period) -> np.ndarray:
     """Offsets ``d`` (…, 2 or 3) with x and y reduced to the minimum image
     ``d − L·round(d / L)`` (components in [−L/2, L/2]); ``d`` itself when period is None."""
     d = np.asarray(d, dtype=np.float64)
     if period is None:
         return d
-    L = as_period(period)
+    L = _period_fast(period)
     out = d.copy()
     out[..., :2] -= L * np.round(out[..., :2] / L)
     return out
@@ -79,7 +88,7 @@ def wrap(p, period) -> np.ndarray:
     p = np.asarray(p, dtype=np.float64)
     if period is None:
         return p
-    L = as_period(period)
+    L = _period_fast(period)
     out = p.copy()
     xy = np.mod(out[..., :2], L)
     out[..., :2] = np.where(xy >= L, xy - L, xy)  # mod can round up to L itself
@@ -176,9 +185,10 @@ def blue_noise_torus(n: int, period, rng: np.random.Generator,
         v = min_image(p[pairs[:, 0]] - p[pairs[:, 1]], L)
         d = np.linalg.norm(v, axis=1)
         w = (0.25 * (d0 - d) / np.maximum(d, 1e-300))[:, None] * v
-        dp = np.zeros_like(p)
-        np.add.at(dp, pairs[:, 0], w)
-        np.add.at(dp, pairs[:, 1], -w)
+        dp = np.empty_like(p)
+        for c in range(2):  # bincount: the scatter-add, an order of magnitude faster than add.at
+            dp[:, c] = (np.bincount(pairs[:, 0], w[:, c], n)
+                        - np.bincount(pairs[:, 1], w[:, c], n))
         p = wrap(p + dp, L)
     return p
 
@@ -235,11 +245,12 @@ def is_closed_torus(faces: np.ndarray, n_vertices: int) -> bool:
     if F.shape[0] == 0 or np.unique(F).size != n_vertices:
         return False
     he = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    key = he[:, 0] * n_vertices + he[:, 1]
-    rev = he[:, 1] * n_vertices + he[:, 0]
-    if np.unique(key).size != key.size:  # a directed edge twice: misoriented or > 2 faces
+    key = np.sort(he[:, 0] * n_vertices + he[:, 1])
+    if np.any(key[1:] == key[:-1]):  # a directed edge twice: misoriented or > 2 faces
         return False
-    if not np.all(np.isin(rev, key)):  # a half-edge without its twin: a boundary
+    rev = he[:, 1] * n_vertices + he[:, 0]
+    i = np.minimum(np.searchsorted(key, rev), key.size - 1)
+    if not np.all(key[i] == rev):  # a half-edge without its twin: a boundary
         return False
     n_edges = key.size // 2
     return n_vertices - n_edges + F.shape[0] == 0
