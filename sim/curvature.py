@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .periodic import min_image, unwrapped_face_corners
+
 
 def _edge_pairs(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     """Half-edge pairs of interior edges: (K,) indices into the 3M half-edges, twice.
@@ -46,7 +48,7 @@ def _edge_pairs(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndar
     return order[i], order[i + 1]
 
 
-def vertex_curvature_tensors(positions, faces) -> np.ndarray:
+def vertex_curvature_tensors(positions, faces, period=None) -> np.ndarray:
     """Normal-cycle curvature tensor ``T_v`` of every vertex (see module docstring).
 
     Parameters
@@ -54,6 +56,7 @@ def vertex_curvature_tensors(positions, faces) -> np.ndarray:
     positions : (N, 3) float — vertex positions.
     faces : (M, 3) int — consistently oriented triangles (counter-clockwise about the
         normal that counts as "outside").
+    period : (Lx, Ly) or None — minimum-image edges on a periodic domain (:mod:`sim.periodic`).
 
     Returns
     -------
@@ -68,7 +71,7 @@ def vertex_curvature_tensors(positions, faces) -> np.ndarray:
     if fcs.ndim != 2 or fcs.shape[1] != 3:
         raise ValueError(f"faces: expected shape (M, 3), got {fcs.shape}")
     N = pos.shape[0]
-    p = pos[fcs]
+    p = unwrapped_face_corners(pos, fcs, period)
     cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     dbl_area = np.linalg.norm(cross, axis=1)
     normal = cross / np.where(dbl_area > 0, dbl_area, 1.0)[:, None]
@@ -77,7 +80,7 @@ def vertex_curvature_tensors(positions, faces) -> np.ndarray:
     f1, f2 = h1 // 3, h2 // 3
     va = fcs.ravel()[h1]
     vb = np.roll(fcs, -1, axis=1).ravel()[h1]
-    e = pos[vb] - pos[va]  # direction a→b as traversed by face f1
+    e = min_image(pos[vb] - pos[va], period)  # direction a→b as traversed by face f1
     length = np.linalg.norm(e, axis=1)
     ehat = e / np.where(length > 0, length, 1.0)[:, None]
     n1, n2 = normal[f1], normal[f2]
@@ -96,8 +99,8 @@ def vertex_curvature_tensors(positions, faces) -> np.ndarray:
     return T.reshape(N, 3, 3)
 
 
-def face_curvature_frames(positions, faces, frames) -> tuple[np.ndarray, np.ndarray,
-                                                              np.ndarray, np.ndarray]:
+def face_curvature_frames(positions, faces, frames, period=None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Principal curvatures per face, with directions in each face's frame.
 
     Parameters
@@ -113,7 +116,7 @@ def face_curvature_frames(positions, faces, frames) -> tuple[np.ndarray, np.ndar
         normals has ``k1 = k2 = 1/R``).
     u1, u2 : (M, 2) unit principal directions of k1 and k2 in each face's frame.
     """
-    T = vertex_curvature_tensors(positions, faces)
+    T = vertex_curvature_tensors(positions, faces, period)
     Tf = T[np.asarray(faces, dtype=np.int64)].mean(axis=1)  # (M, 3, 3)
     S = np.einsum("mki,mkl,mlj->mij", frames, Tf, frames)
     S = 0.5 * (S + np.swapaxes(S, 1, 2))
@@ -139,5 +142,5 @@ def face_curvature(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         face's plane and orthogonal to each other.
     """
     E = mesh.frames
-    k1, k2, u1, u2 = face_curvature_frames(mesh.positions, mesh.faces, E)
+    k1, k2, u1, u2 = face_curvature_frames(mesh.positions, mesh.faces, E, mesh.period)
     return k1, k2, np.einsum("mij,mj->mi", E, u1), np.einsum("mij,mj->mi", E, u2)

@@ -65,7 +65,8 @@ class CurvatureBias(StressField):
         check_nonnegative("CurvatureBias", scale=self.scale, rate=self.rate)
 
     def _tensor(self, mesh, c: float) -> np.ndarray:
-        k1, k2, u1, u2 = face_curvature_frames(mesh.positions, mesh.faces, mesh.frames)
+        k1, k2, u1, u2 = face_curvature_frames(mesh.positions, mesh.faces, mesh.frames,
+                                               getattr(mesh, "period", None))
         return packed_outer(u1, c * np.abs(k1)) + packed_outer(u2, c * np.abs(k2))
 
     def initial_stress(self, mesh, rng):
@@ -105,7 +106,8 @@ class CurvatureScale(StressField):
                              f"got {self.strength!r}")
 
     def separation_scale(self, mesh, rng):
-        k1, k2, _, _ = face_curvature_frames(mesh.positions, mesh.faces, mesh.frames)
+        k1, k2, _, _ = face_curvature_frames(mesh.positions, mesh.faces, mesh.frames,
+                                               getattr(mesh, "period", None))
         m = curvature_measure(k1, k2, self.measure)
         area = mesh.area
         mean = float(np.sum(area * m) / np.sum(area))

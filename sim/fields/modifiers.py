@@ -133,6 +133,16 @@ class FourierNoise:
         phase = rng.uniform(0.0, 2.0 * np.pi, (n_fields, n_features))
         return cls(omega, phase)
 
+    def periodic(self, period) -> "FourierNoise":
+        """The same fields with x, y frequencies rounded to the lattice ``2π k / L``, so
+        they repeat with the period (a tile's noise, :mod:`sim.periodic`); with ℓ ≪ L the
+        spectrum barely changes."""
+        L = np.asarray(period, dtype=np.float64)
+        step = 2.0 * np.pi / L
+        omega = self.omega.copy()
+        omega[..., :2] = np.round(omega[..., :2] / step) * step
+        return FourierNoise(omega, self.phase.copy())
+
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """(F, P) values of the fields at points (P, 3)."""
         pts = np.asarray(points, dtype=np.float64)
@@ -160,7 +170,9 @@ class Noisy(StressField):
 
     Two independent unit-variance :class:`FourierNoise` fields ``n1, n2`` with
     correlation length ℓ are evaluated at the face centroids (3-D, so the noise does not
-    depend on the parameterisation).  The wrapped field's stress is
+    depend on the parameterisation; on a periodic domain the frequencies are rounded to
+    the tile's lattice, :meth:`FourierNoise.periodic`, so the material tiles).  The
+    wrapped field's stress is
 
     * multiplied by ``max(0, 1 + magnitude · n1(c))`` and
     * rotated in each face plane by ``angle_deg · n2(c)`` degrees.
@@ -207,6 +219,8 @@ class Noisy(StressField):
         if hit is not None and hit[0] is rng:
             return hit[1]
         nz = FourierNoise.draw(rng, self.correlation_length, int(self.n_features), 2)
+        if getattr(mesh, "period", None) is not None:
+            nz = nz.periodic(mesh.period)  # a tile's material repeats with the tile
         self._cache[mesh] = (rng, nz)
         return nz
 

@@ -373,3 +373,33 @@ def test_periodic_mud_matches_the_square_inside(tiles, squares):
     assert t[1] < 1.1 and abs(t[1] - s[1]) < 0.06, (t, s)
     assert abs(t[2] - s[2]) < 0.15, (t, s)
     assert t[2] > 0.35  # sequential cracking: many T junctions (Goehring et al.)
+
+
+# ---------------------------------------------------------------- fields on the torus
+def test_noise_and_curvature_fields_see_no_border():
+    """Noisy's Fourier features repeat with the tile; the normal-cycle curvature of the
+    flat torus is zero at every face, those across the border included."""
+    from sim import Noisy
+    from sim.curvature import face_curvature
+    from sim.fields.modifiers import FourierNoise
+
+    L = (0.8, 0.6)
+    nz = FourierNoise.draw(np.random.default_rng(3), 0.1, 64, 2).periodic(L)
+    p = np.random.default_rng(4).random((50, 3))
+    shifted = p + np.array([2 * L[0], -L[1], 0.0])
+    assert_allclose(nz(shifted), nz(p), atol=1e-9)
+    m = periodic.crack_mesh(periodic.periodic_mesh(L, 0.04, seed=1), L)
+    k1, k2, _, _ = face_curvature(m)
+    assert np.abs(k1).max() < 1e-9 and np.abs(k2).max() < 1e-9
+    s = Noisy(UniformShrinkage(1.0), 0.1, magnitude=0.3).initial_stress(m, np.random.default_rng(0))
+    # faces on both sides of the border see the same noise as their unwrapped neighbours:
+    # the field has no jump between faces that share an edge across the border
+    F = m.faces
+    nb = np.array(sorted((min(f), max(f)) for f in m.edge_faces.values()))
+    jump = np.abs(s[nb[:, 0], 0] - s[nb[:, 1], 0])
+    c = periodic.unwrapped_face_corners(m.positions, F, L)
+    raw = np.abs(m.positions[F][:, :, :2].max(axis=1) - m.positions[F][:, :, :2].min(axis=1))
+    border = (raw > 0.5 * np.array(L)).any(axis=1)
+    at = border[nb[:, 0]] | border[nb[:, 1]]
+    assert at.sum() > 10 and jump[at].max() < 3 * np.percentile(jump[~at], 99) + 1e-12
+    assert np.linalg.norm(c[:, 1:] - c[:, :1], axis=2).max() < 4 * 0.04
