@@ -21,7 +21,11 @@ Figures (best of ``--repeat`` runs, after JIT warm-up):
   base (Fig. 5, 1,500 events), glass impact on a pane (Fig. 3), wood grain and wood rings
   (Figs. 7–8), curvature-weighted cracks on a bumpy sheet (Fig. 15), curvature bias on a
   tube (Fig. 2) and crackle glass on a sphere (Fig. 1); ``post_19602_ms`` times gap
-  widening, side walls, curling, thin-crack data and cells on the finished mud.
+  widening, side walls, curling, thin-crack data and cells on the finished mud;
+* ``periodic_mesh_<k>_ms`` — the flat-torus mesh of a tile (:mod:`sim.periodic`) at 20k
+  and 80k triangles; ``mud_tile_<triangles>_s`` / ``_events`` — finished mud on a 1 × 1
+  tile, and ``mud_square_<triangles>_s`` / ``_events`` the same on the isotropic square
+  with mirror edges (the non-periodic preset's domain), same triangle count.
 """
 
 from __future__ import annotations
@@ -88,6 +92,35 @@ def isomesh(triangles: int, repeat: int) -> dict[str, float]:
                                     axis=1).sum()
         h = np.sqrt(4 * area / (np.sqrt(3) * triangles))
         out[f"isomesh_{name}_{k}_ms"] = 1e3 * best_of(lambda: isotropic_mesh(P, F, h), repeat)
+    return out
+
+
+def periodic_tile(triangles: tuple[int, ...], mud_triangles: int, repeat: int
+                  ) -> dict[str, float]:
+    from sim import periodic
+    from sim.isomesh import isotropic_mesh
+
+    out: dict[str, float] = {}
+    for t in triangles:
+        h = np.sqrt(4.0 / (np.sqrt(3.0) * t))
+        out[f"periodic_mesh_{t // 1000}k_ms"] = 1e3 * best_of(
+            lambda: periodic.periodic_mesh((1.0, 1.0), h, seed=1), repeat)
+    h = np.sqrt(4.0 / (np.sqrt(3.0) * mud_triangles))
+    quad = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    for name in ("tile", "square"):
+        if name == "tile":
+            m = periodic.crack_mesh(periodic.periodic_mesh((1.0, 1.0), h, seed=1), (1.0, 1.0))
+            params = SimParams()
+        else:
+            S = isotropic_mesh(*quad, h, seed=1)
+            m = CrackMesh(S.positions, S.faces)
+            params = SimParams(open_boundary="symmetric")
+        sim = Simulation(m, 1)
+        t0 = time.perf_counter()
+        sim.run(params, [UniformShrinkage(1.0, jitter=0.05)])
+        finish_cracks(sim, params)
+        out[f"mud_{name}_{m.n_input_faces}_s"] = time.perf_counter() - t0
+        out[f"mud_{name}_{m.n_input_faces}_events"] = sim.n_events
     return out
 
 
@@ -194,6 +227,8 @@ def main(argv=None) -> int:
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
     figures = {**isomesh(2000 if a.quick else 20000, a.repeat), **kernels(kcells, a.repeat),
                **mud(mcells, a.repeat)}
+    figures.update(periodic_tile((2000,) if a.quick else (20000, 80000),
+                                 1000 if a.quick else 19602, a.repeat))
     if not a.no_materials:
         materials(8)  # warm-up of every field's and post-process's kernels
         figures.update(materials(8 if a.quick else 1))
