@@ -31,6 +31,13 @@ TIP_ANGLE_DEG = 270.0  #: §5: a reflex angle above this between crack edges is 
 
 def material_angle(mesh: CrackMesh, v: int) -> float:
     """Sum of the corner angles of v's faces (degrees): 360 inside, 180 on a straight edge."""
+    if mesh.period is not None:  # minimum-image fan, all faces at once
+        F = mesh.faces[mesh.vf[v]]
+        k = np.argmax(F == v, axis=1)
+        r = np.arange(F.shape[0])
+        a, b = mesh.offset(v, F[r, (k + 1) % 3]), mesh.offset(v, F[r, (k + 2) % 3])
+        c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).sum())
     total = 0.0
     for f in mesh.vf[v]:
         fv = mesh.faces[f].tolist()
