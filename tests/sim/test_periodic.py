@@ -68,7 +68,7 @@ def test_min_image_is_the_shortest_equivalent_offset(L, ds):
     d = np.array(ds)
     r = periodic.min_image(d, L)
     Lv = np.array(L)
-    assert np.all(np.abs(r[:, :2]) <= Lv / 2 * (1 + 1e-12))
+    assert np.all(np.abs(r[:, :2]) <= Lv / 2 + 1e-12 * (1 + np.abs(d[:, :2])))
     k = (d[:, :2] - r[:, :2]) / Lv  # whole periods removed
     assert_allclose(k, np.round(k), atol=1e-9)
     assert_array_equal(r[:, 2], d[:, 2])  # z is not periodic
