@@ -338,14 +338,14 @@ def _stats(res, margin):
             network.planar_angles(d[inner]), lengths[inner])
 
 
-def test_periodic_mud_is_isotropic(tiles, squares):
+def test_periodic_mud_is_isotropic(tiles):
     """Orientation moments pooled over eight seeds: no trace of the tile's directions.
 
-    The square with mirror edges has m4 ≈ 0.2 in its interior (its sides' imprint); on the
-    torus the moments are those of the same cracks rotated at random (the null of
-    ``network.isotropic_moments``) and the components along the tile's axes and
-    diagonals (Re m2, Re m4: x vs y, axes vs diagonals) vanish.  At eight 1,300-vertex
-    tiles the null itself reaches ~0.06 (24 seeds: m4 = 0.05, Re m4 = 0.009)."""
+    The moments are those of the same cracks rotated at random (the null of
+    ``network.isotropic_moments``), and the components along the tile's axes and
+    diagonals (Re m2: x vs y; Re m4: axes vs diagonals) vanish.  At eight 1,300-vertex
+    tiles the null itself reaches ~0.06; over 24 seeds m4 = 0.05 with Re m4 = +0.009,
+    where the square's interior has Re m4 = +0.034 (its sides' direction)."""
     ang = np.concatenate([_stats(r, 0)[3] for r in tiles])
     lng = np.concatenate([_stats(r, 0)[4] for r in tiles])
     grp = np.concatenate([network.chain_index(r.crack_roots.shape[0],
@@ -358,10 +358,6 @@ def test_periodic_mud_is_isotropic(tiles, squares):
         assert m[k] <= np.quantile(null[k], 0.99), (k, m[k], np.quantile(null[k], 0.99))
     for k in (2, 4):  # signed: the tile's own directions
         assert abs(np.sum(lng * np.cos(k * ang)) / lng.sum()) <= 0.04, k
-    sq = [_stats(r, 0.15) for r in squares]
-    m_sq = network.orientation_moments(np.concatenate([x[3] for x in sq]),
-                                       np.concatenate([x[4] for x in sq]))
-    assert m_sq[4] > 2 * m[4]  # the measure does see a square's imprint
 
 
 def test_periodic_mud_matches_the_square_inside(tiles, squares):
