@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import geometry, periodic, separation
+from .topology import initial_topology
 
 # Vertex boundary flags (bit mask).
 FREE = 1  #: on an open mesh boundary, free (§4.1: needs no special treatment)
@@ -167,9 +168,10 @@ class CrackMesh:
             pos = periodic.wrap(pos, self.period)
             longest = float(np.linalg.norm(periodic.min_image(
                 pos[np.roll(fcs, -1, axis=1)] - pos[fcs], self.period), axis=2).max())
-            if longest > 0.25 * self.period.min():
-                raise ValueError(f"faces: expected edges shorter than a quarter of the period "
-                                 f"{tuple(self.period)} (minimum image), found {longest:g}")
+            if longest > self.period.min() / 3.0:
+                raise ValueError(f"faces: expected edges shorter than a third of the period "
+                                 f"{tuple(float(x) for x in self.period)} (the minimum image "
+                                 f"needs them under half), found {longest:g}")
         areas = geometry.triangle_areas(pos, fcs, self.period)
         ext = float(np.ptp(pos, axis=0).max())
         self.size = ext if ext > 0 else 1.0
@@ -216,13 +218,7 @@ class CrackMesh:
         self.n_faces = M
         self.n_input_faces = M
         # -- topology
-        self.vf: list[list[int]] = [[] for _ in range(N)]
-        self.edge_faces: dict[tuple[int, int], list[int]] = {}
-        for f in range(M):
-            for k in range(3):
-                self.vf[fcs[f, k]].append(f)
-                self.edge_faces.setdefault(self.edge_key(fcs[f, k], fcs[f, (k + 1) % 3]), []).append(f)
-        self._check_manifold()
+        self.vf, self.edge_faces, once = initial_topology(fcs, N)
         # -- crack record
         self.crack_index: dict[tuple[int, int], int] = {}
         self._ce_roots = np.zeros((0, 2), np.int64)
@@ -240,10 +236,10 @@ class CrackMesh:
         fixed_mask = np.zeros(N, bool) if fixed is None else np.asarray(fixed, bool)
         if fixed_mask.shape != (N,):
             raise ValueError(f"fixed: expected a boolean mask of shape ({N},), got {fixed_mask.shape}")
-        for key, fl in self.edge_faces.items():
-            if len(fl) == 1:
-                for v in key:
-                    self._flags[v] |= FIXED if fixed_mask[v] else FREE
+        on_bnd = np.zeros(N, bool)
+        on_bnd[once.ravel()] = True
+        self._flags[on_bnd & fixed_mask] |= FIXED
+        self._flags[on_bnd & ~fixed_mask] |= FREE
 
         # geometry of the input, β threshold from its mean singular value (§4.3)
         geometry.update_elements(self._pos, self._faces, np.arange(M, dtype=np.int64), self._E,
@@ -407,27 +403,6 @@ class CrackMesh:
         p = self._pos[self._faces[f]]
         a, b = periodic.min_image(p[1:] - p[0], self.period)
         return 0.5 * float(np.linalg.norm(np.cross(a, b)))
-
-    def _check_manifold(self) -> None:
-        for key, fl in self.edge_faces.items():
-            if len(fl) > 2:
-                raise ValueError(f"faces: expected an edge-manifold mesh, edge {key} has "
-                                 f"{len(fl)} faces")
-            if len(fl) == 2:
-                a, b = key
-                if self._orient(fl[0], a, b) == self._orient(fl[1], a, b):
-                    raise ValueError(f"faces: expected consistent orientation, faces {fl[0]} "
-                                     f"and {fl[1]} traverse edge {key} the same way")
-
-    def _orient(self, f: int, a: int, b: int) -> int:
-        """+1 if face f traverses a→b (by root), −1 if b→a."""
-        r = self._root[self._faces[f]]
-        for k in range(3):
-            if r[k] == a and r[(k + 1) % 3] == b:
-                return 1
-            if r[k] == b and r[(k + 1) % 3] == a:
-                return -1
-        raise KeyError((f, a, b))
 
     # ------------------------------------------------------------------ edits
     def _new_vertex(self, like: int, pos: np.ndarray, root: int | None) -> int:

@@ -7,7 +7,7 @@ flat torus is one more closed surface, except that it cannot be embedded in 3-D 
 flat metric, so positions are stored *wrapped* into the fundamental cell and every edge
 vector is taken with the **minimum image** ``d ← d − L·round(d / L)`` (:func:`min_image`).
 That is exact as long as every edge and face is shorter than half the period, which
-:func:`periodic_mesh` guarantees (it refuses fewer than 8 edge lengths per period).
+:func:`periodic_mesh` guarantees (it refuses fewer than 10 edge lengths per period).
 
 Where positions become geometry, the simulation goes through the helpers here when
 ``CrackMesh.period`` is set (a no-op otherwise, so non-periodic results are unchanged):
@@ -45,7 +45,8 @@ import math
 
 import numpy as np
 
-MIN_EDGES_PER_PERIOD = 8.0  #: the period must be ≥ this × the edge length (min image exact)
+MIN_EDGES_PER_PERIOD = 10.0  #: the period must be ≥ this × the edge length (the longest
+#: Delaunay edge, ~2.6 h, then stays under CrackMesh's limit of a third of the period)
 RELAX_ITERATIONS = 12  #: repulsion steps of the blue noise (as sim.isomesh's tile)
 MARGIN_EDGES = 3.0  #: periodic copies within this × h of the cell enter the Delaunay call
 #: (blue noise has circumradii about h; a margin that proves too small is retried in full)
@@ -264,7 +265,7 @@ def periodic_mesh(period, target_edge: float, *, seed: int = 0):
     period : (Lx, Ly) — the tile's size (mesh units).
     target_edge : float — the edge length h (mesh units); the mesh has about the vertex
         count of an equilateral mesh of edge h, ``2 Lx Ly / (√3 h²)`` vertices and twice
-        as many triangles.  Each period must be ≥ 8 h (the minimum image is then exact).
+        as many triangles.  Each period must be ≥ 10 h (the minimum image is then exact).
     seed : int — seed of the blue-noise points (any seed tiles).
 
     Returns
