@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 MIN_EDGES_PER_PERIOD = 10.0  #: the period must be ≥ this × the edge length (the longest
@@ -175,23 +176,65 @@ def blue_noise_torus(n: int, period, rng: np.random.Generator,
     Uniform random points relaxed by ``iterations`` steps in which every pair closer than
     the spacing ``d0`` of a triangular lattice of the same density is pushed apart by a
     quarter of the overlap (periodic distances) — amorphous, good angles, no grains.
+    The steps run in a numba kernel over a periodic bucket grid of cell ≥ d0 (at least
+    3 × 3 buckets, which the 10-edges-per-period rule guarantees).
     """
-    from scipy.spatial import cKDTree
-
     L = as_period(period)
     d0 = math.sqrt(2.0 * L[0] * L[1] / (math.sqrt(3.0) * n))
     p = wrap(rng.random((n, 2)) * L, L)
-    for _ in range(iterations):
-        pairs = cKDTree(p, boxsize=L).query_pairs(d0, output_type="ndarray")
-        v = min_image(p[pairs[:, 0]] - p[pairs[:, 1]], L)
-        d = np.linalg.norm(v, axis=1)
-        w = (0.25 * (d0 - d) / np.maximum(d, 1e-300))[:, None] * v
-        dp = np.empty_like(p)
-        for c in range(2):  # bincount: the scatter-add, an order of magnitude faster than add.at
-            dp[:, c] = (np.bincount(pairs[:, 0], w[:, c], n)
-                        - np.bincount(pairs[:, 1], w[:, c], n))
-        p = wrap(p + dp, L)
+    gx, gy = int(L[0] // d0), int(L[1] // d0)
+    if gx < 3 or gy < 3:
+        raise ValueError(f"blue_noise_torus: expected at least 3 point spacings per period, "
+                         f"got {n} points on {tuple(float(x) for x in L)}")
+    _repel(p, L, d0, gx, gy, int(iterations))
     return p
+
+
+@nb.njit(cache=True)
+def _repel(p, L, d0, gx, gy, iterations):
+    """In place: ``iterations`` repulsion steps (see :func:`blue_noise_torus`)."""
+    n = p.shape[0]
+    cx, cy = L[0] / gx, L[1] / gy
+    cell = np.empty(n, np.int64)
+    start = np.empty(gx * gy + 1, np.int64)
+    dp = np.empty((n, 2))
+    for _ in range(iterations):
+        for i in range(n):
+            a = min(int(p[i, 0] / cx), gx - 1)
+            b = min(int(p[i, 1] / cy), gy - 1)
+            cell[i] = a * gy + b
+        order = np.argsort(cell, kind="mergesort")
+        start[:] = 0
+        for i in range(n):
+            start[cell[i] + 1] += 1
+        for c in range(gx * gy):
+            start[c + 1] += start[c]
+        dp[:] = 0.0
+        for i in range(n):
+            a, b = cell[i] // gy, cell[i] % gy
+            for da in range(-1, 2):
+                for db in range(-1, 2):
+                    c = ((a + da) % gx) * gy + (b + db) % gy
+                    for t in range(start[c], start[c + 1]):
+                        j = order[t]
+                        if j <= i:
+                            continue
+                        vx = p[i, 0] - p[j, 0]
+                        vy = p[i, 1] - p[j, 1]
+                        vx -= L[0] * np.round(vx / L[0])
+                        vy -= L[1] * np.round(vy / L[1])
+                        d = math.sqrt(vx * vx + vy * vy)
+                        if d >= d0:
+                            continue
+                        w = 0.25 * (d0 - d) / max(d, 1e-300)
+                        dp[i, 0] += w * vx
+                        dp[i, 1] += w * vy
+                        dp[j, 0] -= w * vx
+                        dp[j, 1] -= w * vy
+        for i in range(n):
+            for k in range(2):
+                x = (p[i, k] + dp[i, k]) % L[k]
+                p[i, k] = x - L[k] if x >= L[k] else x
 
 
 def periodic_delaunay(points, period, margin: float) -> np.ndarray:
