@@ -304,8 +304,8 @@ class Simulation:
                 v = int(v)
                 if picked >= params.max_cracks_per_round or events >= params.max_events:
                     break
-                if picked and np.min(np.linalg.norm(min_image(picked_pos - m.positions[v], m.period),
-                                                     axis=1)) < sep:
+                if picked and np.min(np.linalg.norm(  # min image: tiles (sim.periodic)
+                        min_image(picked_pos - m.positions[v], m.period), axis=1)) < sep:
                     continue
                 if any(f in m.dirty_faces for f in m.vf[v]):
                     continue  # its fan changed this round: its ζ is stale

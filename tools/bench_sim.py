@@ -106,7 +106,8 @@ def periodic_tile(triangles: tuple[int, ...], mud_triangles: int, repeat: int
         out[f"periodic_mesh_{t // 1000}k_ms"] = 1e3 * best_of(
             lambda: periodic.periodic_mesh((1.0, 1.0), h, seed=1), repeat)
     h = np.sqrt(4.0 / (np.sqrt(3.0) * mud_triangles))
-    quad = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    quad = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]),
+            np.array([[0, 1, 2], [0, 2, 3]]))
     for name in ("tile", "square"):
         if name == "tile":
             m = periodic.crack_mesh(periodic.periodic_mesh((1.0, 1.0), h, seed=1), (1.0, 1.0))

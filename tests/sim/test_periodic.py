@@ -86,8 +86,8 @@ def test_wrap_lands_in_the_cell_and_forgets_whole_periods(L, p, k):
 
 
 @HYP
-@given(periods, st.tuples(st.floats(0, 1), st.floats(0, 1)), st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
-       st.floats(0.0, 1.0))
+@given(periods, st.tuples(st.floats(0, 1), st.floats(0, 1)),
+       st.tuples(st.floats(-1, 1), st.floats(-1, 1)), st.floats(0.0, 1.0))
 def test_split_point_of_a_border_edge_lies_on_its_minimum_image(L, a01, off, t):
     """The wrap of a split point (what CrackMesh.split_edge does): in the cell, at t of
     the way along the short edge across the border."""
@@ -231,7 +231,8 @@ def test_a_crack_wraps_around_the_torus_and_cells_count_its_loops():
     L = (1.0, 0.5)
     m = periodic.crack_mesh(periodic.periodic_mesh(L, 0.04, seed=2), L)
     ex = m.frames[:, 0, :]  # x components of each frame's e1, e2
-    m.stress[:, 0], m.stress[:, 1], m.stress[:, 2] = ex[:, 0] ** 2, ex[:, 1] ** 2, ex[:, 0] * ex[:, 1]
+    m.stress[:, 0], m.stress[:, 1] = ex[:, 0] ** 2, ex[:, 1] ** 2
+    m.stress[:, 2] = ex[:, 0] * ex[:, 1]
     sim = Simulation(m, 0)
     sim.run(SimParams(toughness=0.9, max_cracks_per_round=1, max_events=40))
     validate(m)
@@ -307,7 +308,8 @@ def test_post_processing_across_the_border(tiles):
     ids, n = post.cells(res, return_count=True)
     assert n >= 3
     cen = periodic.face_centroids(res.positions, res.faces, L)
-    raw = np.abs(res.positions[res.faces][:, :, 0].max(axis=1) - res.positions[res.faces][:, :, 0].min(axis=1))
+    fx = res.positions[res.faces][:, :, 0]
+    raw = fx.max(axis=1) - fx.min(axis=1)
     across = np.unique(ids[raw > 0.5])  # cells holding a face across the x border
     assert across.size >= 1
     for i in across[:5]:  # one cell on both sides of the border, not two
@@ -348,9 +350,9 @@ def test_periodic_mud_is_isotropic(tiles):
     where the square's interior has Re m4 = +0.034 (its sides' direction)."""
     ang = np.concatenate([_stats(r, 0)[3] for r in tiles])
     lng = np.concatenate([_stats(r, 0)[4] for r in tiles])
-    grp = np.concatenate([network.chain_index(r.crack_roots.shape[0],
-                                              network.chains(network.crack_graph(r)[1])) + 10_000 * i
-                          for i, r in enumerate(tiles)])
+    grp = np.concatenate([
+        network.chain_index(r.crack_roots.shape[0], network.chains(network.crack_graph(r)[1]))
+        + 10_000 * i for i, r in enumerate(tiles)])
     m = network.orientation_moments(ang, lng)
     null = network.isotropic_moments(ang, lng, np.unique(grp, return_inverse=True)[1], draws=400)
     for k in (2, 4, 6):
