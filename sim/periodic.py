@@ -300,6 +300,16 @@ def is_closed_torus(faces: np.ndarray, n_vertices: int) -> bool:
     return n_vertices - n_edges + F.shape[0] == 0
 
 
+def edge_for_triangles(period, triangles: int) -> float:
+    """The target edge h for which :func:`periodic_mesh` makes about ``triangles``
+    triangles on the tile: ``h = √(4 Lx Ly / (√3 T))`` (an equilateral mesh of edge h)."""
+    L = as_period(period)
+    t = int(triangles)
+    if t < 32:
+        raise ValueError(f"triangles: expected at least 32, got {triangles!r}")
+    return math.sqrt(4.0 * L[0] * L[1] / (math.sqrt(3.0) * t))
+
+
 def periodic_mesh(period, target_edge: float, *, seed: int = 0):
     """An isotropic mesh of the flat torus [0, Lx) × [0, Ly) with edge length ≈ h.
 

@@ -167,6 +167,14 @@ def test_periodic_mesh_is_a_closed_isotropic_torus():
     validate(cm)
 
 
+def test_edge_for_triangles_gives_the_triangle_count():
+    for L, T in (((1.0, 1.0), 5000), ((2.0, 1.0), 3000), ((0.5, 0.8), 1200)):
+        S = periodic.periodic_mesh(L, periodic.edge_for_triangles(L, T), seed=0)
+        assert abs(S.faces.shape[0] - T) <= 2  # F = 2V on a torus, V rounded
+    with pytest.raises(ValueError, match="triangles"):
+        periodic.edge_for_triangles(UNIT, 3)
+
+
 def test_periodic_mesh_is_deterministic_per_seed_and_refuses_coarse_edges():
     a, b = periodic.periodic_mesh(UNIT, 0.05, seed=1), periodic.periodic_mesh(UNIT, 0.05, seed=1)
     assert_array_equal(a.positions, b.positions)
