@@ -71,7 +71,8 @@ def _uv_jacobians(L: OutputMesh) -> np.ndarray:
 def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarray,
                       curl_height: np.ndarray, walls: Walls | None,
                       normal_sign: float = 1.0,
-                      shading_normals: np.ndarray | None = None) -> Drawable:
+                      shading_normals: np.ndarray | None = None,
+                      period: tuple[float, float] | None = None) -> Drawable:
     """Per-corner UVs and attributes of the cracked surface and its walls.
 
     Parameters
@@ -85,6 +86,11 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     shading_normals : (N, 3) the smooth surface's normal at each S vertex (the input's
         interpolated normal at the lifted point, :func:`baker.pipeline.lift.shading_normals`),
         or None when L is the input: then L's own interpolated normal is the base.
+    period : (Lx, Ly) of a periodic (flat-torus) S, or None.  S's positions are then in
+        the tile [0, Lx) × [0, Ly) and a face across the wrap has corners on opposite
+        sides: every geometric difference (displacements, vertex normals, wall faces) is
+        taken with the minimum-image offset, and L must be the unwrapped parameter mesh
+        of :func:`baker.pipeline.tile_draw.unwrapped_param_mesh`.
 
     The normal of the cracked geometry is baked relative to the smooth surface: at each
     S corner the rotation taking S's uncracked (flat-faceted) vertex normal onto the
@@ -100,7 +106,7 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     uv0 = np.einsum("mkj,mjd->mkd", bary, L.uv[L.atlas_faces[lf]])  # (M, 3, 2)
     J = _uv_jacobians(L)[lf]  # (M, 2, 3)
     P0 = res.positions
-    disp = surface_positions - P0
+    disp = minimum_image(surface_positions - P0, period)
     uv = uv0 + np.einsum("mud,mkd->mku", J, disp[faces])
     # L's frame and surface point at each S corner
     fr = L.frames
@@ -118,12 +124,12 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
         smooth = Nn / np.maximum(np.linalg.norm(Nn, axis=-1, keepdims=True), 1e-300)
     else:
         smooth = np.asarray(shading_normals, np.float64)[faces]
-    n0 = vertex_normals(P0, faces)
+    n0 = _vertex_normals(P0, faces, period)
     flat = n0[faces]  # (M, 3, 3) S before cracking
     # widening slides vertices along the surface, which must not tilt it (sliding across
     # L's creases would); what tilts the surface is the curl's lift along the normal
     lifted = P0 + np.asarray(curl_height, np.float64)[:, None] * n0
-    n_world = rotate_onto(vertex_normals(lifted, faces)[faces], flat, smooth)
+    n_world = rotate_onto(_vertex_normals(lifted, faces, period)[faces], flat, smooth)
 
     age_norm = crack_ages(res)  # walls carry their own edge's; the surface 0
     cells = cell_values(post.cells(res))
@@ -136,10 +142,47 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
     if walls is not None and walls.faces.shape[0]:
         wuv, wat = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells,
-                          normal_sign, (flat, smooth))
+                          normal_sign, (flat, smooth), period)
         uvs.append(wuv)
         attrs.append(wat)
     return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32))
+
+
+def minimum_image(d: np.ndarray, period: tuple[float, float] | None) -> np.ndarray:
+    """Offsets ``d`` (..., 3) with their x and y reduced to the nearest periodic image
+    (|d_x| ≤ Lx/2, |d_y| ≤ Ly/2) on a flat torus of ``period`` (Lx, Ly); ``d`` itself when
+    ``period`` is None."""
+    if period is None:
+        return d
+    out = np.array(d, np.float64, copy=True)
+    for k, length in enumerate(period):
+        out[..., k] -= length * np.round(out[..., k] / length)
+    return out
+
+
+def unwrap_corners(corners: np.ndarray, period: tuple[float, float] | None) -> np.ndarray:
+    """(M, 3, 3) triangle corners with corners 1 and 2 moved to the periodic image nearest
+    corner 0 (faces smaller than half the tile: every simulation face), so a face across
+    the wrap has its true shape; unchanged without a ``period``."""
+    if period is None:
+        return corners
+    c0 = corners[:, :1]
+    return c0 + minimum_image(corners - c0, period)
+
+
+def _vertex_normals(positions: np.ndarray, faces: np.ndarray,
+                    period: tuple[float, float] | None) -> np.ndarray:
+    """(N, 3) area-weighted unit vertex normals (:func:`sim.post.vertex_normals`); on a
+    flat torus from each face's own unwrapped corners (:func:`unwrap_corners`)."""
+    if period is None:
+        return vertex_normals(positions, faces)
+    c = unwrap_corners(positions[faces], period)
+    fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    acc = np.zeros((positions.shape[0], 3))
+    for k in range(3):
+        np.add.at(acc, faces[:, k], fn)
+    ln = np.linalg.norm(acc, axis=1, keepdims=True)
+    return np.divide(acc, ln, out=np.zeros_like(acc), where=ln > 0)
 
 
 def rotate_onto(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -189,7 +232,8 @@ def side_faces(res: SimResult) -> np.ndarray:
     return out
 
 
-def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, base):
+def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, base,
+           period=None):
     """UVs and attributes of wall triangles, each mapped through the surface face on its
     side of the crack: rims at that face's displaced corner UVs, bottoms at its original
     (crack-line) UVs; their normals rotated with that face's corner from S's flat normal
@@ -207,7 +251,7 @@ def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, 
                       np.argmax(root_f[:, None, :] == walls.vertex_root[wf][:, :, None], axis=2))
     rows = np.repeat(f[:, None], 3, axis=1)
     wuv = np.where(rim[..., None], uv[rows, corner], uv0[rows, corner])
-    wp = walls.positions[wf]
+    wp = unwrap_corners(walls.positions[wf], period)
     fn = np.cross(wp[:, 1] - wp[:, 0], wp[:, 2] - wp[:, 0])
     fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
     W = wf.shape[0]
@@ -241,6 +285,16 @@ def crack_ages(res: SimResult) -> np.ndarray:
 def crack_lines(L: OutputMesh, res: SimResult, settings: BakeSettings) -> raster.Raster:
     """Thin anti-aliased crack lines (§5, glaze) drawn in UV space, ``line_width_px``
     texels wide: the coverage, and each line's normalised birth time as its value."""
+    pts, idx, age = crack_line_segments(L, res)
+    return raster.rasterize_line_values(pts, idx, age, settings.resolution,
+                                        settings.line_width_px,
+                                        supersample=settings.supersample)
+
+
+def crack_line_segments(L: OutputMesh, res: SimResult
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The crack edges as UV segments: (2S, 2) end points (each segment's UVs taken in one
+    face that holds it), (S, 2) indices and (S, 1) normalised birth times."""
     faces = res.faces
     uv0 = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
     seg_uv, seg_edge = [], []
@@ -259,6 +313,4 @@ def crack_lines(L: OutputMesh, res: SimResult, settings: BakeSettings) -> raster
     pts = np.asarray(seg_uv, np.float64).reshape(-1, 2)
     idx = np.arange(pts.shape[0], dtype=np.int64).reshape(-1, 2)
     age = crack_ages(res)[np.asarray(seg_edge, np.int64)][:, None]
-    return raster.rasterize_line_values(pts, idx, age, settings.resolution,
-                                        settings.line_width_px,
-                                        supersample=settings.supersample)
+    return pts, idx, age

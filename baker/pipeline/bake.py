@@ -60,6 +60,9 @@ class BakeResult:
     repairs : what loading repaired (counts).
     warnings : problems that did not stop the bake (e.g. overlapping UV charts).
     timings : stage → seconds.
+    period : (Lx, Ly) for a tileable material (:func:`baker.pipeline.tile.bake_tile`: the
+        maps are of the tile, ``sim`` lives on a flat torus, ``L`` is the 2 × 2 material
+        sample), None for an asset.
     """
 
     name: str
@@ -73,6 +76,7 @@ class BakeResult:
     warnings: tuple[str, ...] = ()
     timings: dict[str, float] = field(default_factory=dict)
     material: InputMaps | None = None
+    period: tuple[float, float] | None = None
 
 
 def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],

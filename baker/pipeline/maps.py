@@ -110,8 +110,12 @@ class BakedMap:
         return lo + t * (hi - lo)
 
 
-def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float) -> dict[str, BakedMap]:
-    """Every map of :data:`MAPS` from the padded raster ``vals`` (R, R, N_CHANNELS).
+def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float, *,
+                wrap: bool = False) -> dict[str, BakedMap]:
+    """Every map of :data:`MAPS` from the padded raster ``vals`` (H, W, N_CHANNELS).
+
+    ``wrap``: the maps are of a periodic tile, so the AO blur wraps around the borders
+    (``mode="wrap"``) instead of reflecting at them.
 
     ``h`` is S's mean edge length (mesh units): the AO saturates at the wall depth
     ``wall_depth · h``.  AO darkens texels by crack coverage, half at the rim and fully at
@@ -128,7 +132,7 @@ def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float) -> dict[str,
     occ = mask * (0.5 + 0.5 * np.clip(depth / dmax, 0, 1))
     if settings.ao_radius_px > 0:
         sigma = settings.ao_radius_px * settings.resolution / 2048
-        occ = np.maximum(occ, gaussian_filter(occ, sigma))
+        occ = np.maximum(occ, gaussian_filter(occ, sigma, mode="wrap" if wrap else "reflect"))
     ao = 1.0 - settings.ao_strength * np.clip(occ, 0.0, 1.0)
 
     # the age channel is the crack's age × crack coverage (the surface carries 0): divided
