@@ -92,9 +92,15 @@ def _source(source) -> LoadedMesh | None:
                     f"or None, got {type(source).__name__}")
 
 
+class TileError(ValueError):
+    """A tileable material cannot be made as asked: an input mesh was given, or the
+    preset's stress field is not periodic (the message says which field and why)."""
+
+
 def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
                overrides: Sequence[str] = (), seed: int = 1, name: str | None = None,
-               progress: Callable[[str, dict], None] | None = None) -> BakedAsset:
+               progress: Callable[[str, dict], None] | None = None,
+               tile: bool = False) -> BakedAsset:
     """Bake one asset in memory.
 
     Parameters
@@ -107,6 +113,9 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     seed : simulation seed (same input, preset and seed → same bytes).
     name : asset name (default: the file stem, or the preset's name for the built-in asset).
     progress : ``progress(stage, info)`` hook (:func:`baker.pipeline.bake.bake`).
+    tile : bake a tileable material instead (:func:`baker.pipeline.tile.bake_tile`, the
+        preset's ``[tile]`` table): no input mesh; the maps are of the tile and the asset
+        is its 2 × 2 material sample.
 
     Raises
     ------
@@ -114,9 +123,13 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
         For a bad preset or override (names the file and key).
     baker.pipeline.load.InputError
         For an unreadable mesh (names the file).
+    TileError
+        For ``tile`` with an input mesh, or a preset whose field is not periodic.
     """
     p = apply_overrides(preset, list(overrides)) if overrides or not isinstance(preset, Preset) \
         else preset
+    if tile:
+        return _bake_tile(source, p, seed, name, progress)
     mesh = _source(source)
     if mesh is None:
         mesh = build_asset(p.asset, p.asset_name)
@@ -126,6 +139,20 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     texture = mesh.base_color_texture if settings.keep_uvs and not settings.preset_colors \
         else None
     return BakedAsset(result, p, seed, texture)
+
+
+def _bake_tile(source, p: Preset, seed: int, name: str | None, progress) -> BakedAsset:
+    from baker.pipeline.tile import bake_tile
+
+    if source is not None:
+        raise TileError("--tile makes a tileable material on its own domain: it takes no "
+                        "input mesh")
+    why = p.tile_refusal()
+    if why:
+        raise TileError(why)
+    result = bake_tile(passes=p.passes(), settings=p.bake, tile=p.tile, seed=seed,
+                       name=name or p.asset_name, progress=progress)
+    return BakedAsset(result, p, seed, None)
 
 
 def package_asset(baked: BakedAsset, *, profile: str = "khronos", frames: int = 0) -> AssetPackage:

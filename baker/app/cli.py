@@ -3,7 +3,7 @@
 
     crackbake bake [INPUT] --preset NAME --out DIR [--quality TIER] [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs] [--preset-colors]
-                   [--faces N] [--frames N] [--json] [--quiet] [--debug]
+                   [--faces N] [--frames N] [--tile] [--json] [--quiet] [--debug]
     crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
     crackbake preview FILE [-o preview.png] [--size N] [--views N]
     crackbake presets [NAME]
@@ -62,7 +62,8 @@ def _preset(args):
     if args.quality is not None:
         overrides.insert(0, f"quality={args.quality}")
     if args.resolution is not None:
-        overrides.append(f"bake.resolution={args.resolution}")
+        overrides.append(f"{'tile' if getattr(args, 'tile', False) else 'bake'}.resolution="
+                         f"{args.resolution}")
     if args.faces is not None:
         overrides.append(f"bake.output_faces={args.faces}")
     if args.keep_uvs:
@@ -80,22 +81,42 @@ def cmd_bake(args) -> int:
     from .builtin_assets import build_asset
     from .progress import Progress
 
+    from .api import TileError
+
     formats = _formats(args.format)
     profile = _usage(get_profile, args.profile or "khronos", what="--profile: ").name
+    if args.tile and args.input:
+        raise UsageError(f"--tile makes a tileable material on its own domain: it takes no "
+                         f"input mesh (got {args.input})")
     preset = _preset(args)
     t0 = time.perf_counter()
-    mesh = load_mesh(args.input) if args.input else build_asset(preset.asset, preset.asset_name)
-    dest = Path(args.out) / mesh.name
-    _log(args, f"crackbake: baking {mesh.name} with preset {preset.name} (seed {args.seed})")
-    prog = Progress(mesh.name, args.quiet)
+    if args.tile:
+        why = preset.tile_refusal()
+        if why:
+            raise UsageError(why)
+        mesh = None
+        asset_name = preset.asset_name
+    else:
+        mesh = load_mesh(args.input) if args.input else build_asset(preset.asset,
+                                                                    preset.asset_name)
+        asset_name = mesh.name
+    dest = Path(args.out) / asset_name
+    what = "tileable material" if args.tile else ""
+    _log(args, f"crackbake: baking {what + ' ' if what else ''}{asset_name} with preset "
+               f"{preset.name} (seed {args.seed})")
+    prog = Progress(asset_name, args.quiet)
     try:
-        baked = bake_asset(mesh, preset, seed=args.seed, progress=prog)
+        try:
+            baked = bake_asset(mesh, preset, seed=args.seed, progress=prog, tile=args.tile)
+        except TileError as e:
+            raise UsageError(str(e)) from e
         prog("write", {})
         written = write_asset(baked, dest, formats=formats, profile=profile, frames=args.frames)
     finally:
         prog.close()
     res = baked.result
     summary = {"asset": baked.name, "preset": preset.name, "quality": preset.quality,
+               "tile": None if res.period is None else list(res.period),
                "seed": args.seed, "sim_triangles": int(res.sim.faces.shape[0]),
                "out": str(written.folder),
                "assets": {k: str(v) for k, v in written.assets.items()},
@@ -216,6 +237,8 @@ def parser() -> argparse.ArgumentParser:
                    help="the preset's colours instead of the input's own material")
     b.add_argument("--faces", type=int, help="simplification target of the output mesh")
     b.add_argument("--frames", type=int, default=0, help="write N time-lapse frames")
+    b.add_argument("--tile", action="store_true", help="bake a tileable material (the preset's "
+                   "[tile]: size, aspect, resolution, triangles) instead of an asset; no INPUT")
     b.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     b.add_argument("--quiet", action="store_true", help="no progress lines")
     b.add_argument("--debug", action="store_true", help="show tracebacks")

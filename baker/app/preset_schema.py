@@ -3,7 +3,9 @@ into it.
 
 Each table maps onto a frozen dataclass — ``[asset]`` :class:`~.builtin_assets.AssetSpec`,
 ``[sim]`` :class:`sim.SimParams`, ``[fixed]`` :class:`FixedSpec`, ``[bake]``
-:class:`~baker.pipeline.settings.BakeSettings`, ``[colors]``
+:class:`~baker.pipeline.settings.BakeSettings`, ``[tile]``
+:class:`~baker.pipeline.tile.TileSpec` (a tileable material's size, aspect, resolution,
+triangles and gap width), ``[colors]``
 :class:`~baker.package.material.MaterialColors`, each ``[[fields]]`` entry one of
 :data:`FIELD_TYPES`, each ``[[passes]]`` entry a :class:`PassSpec`.  Values are coerced by
 the dataclass fields' resolved types (``typing.get_type_hints``: float, int, bool, str,
@@ -34,6 +36,7 @@ import numpy as np
 from baker.package.material import MaterialColors
 from baker.pipeline.fields import ImageStress
 from baker.pipeline.settings import BakeSettings, Pass
+from baker.pipeline.tile import TileSpec
 from sim import SimParams
 from sim.boundary import BelowHeight, fixed_mask
 from sim.fields import (
@@ -50,7 +53,7 @@ from .builtin_assets import AssetSpec
 
 SELECTORS = ("none", "open", "below")
 TOP_KEYS = ("name", "description", "scale", "extends", "asset", "sim", "fields", "passes",
-            "fixed", "bake", "colors", "tiers", "quality")
+            "fixed", "bake", "tile", "colors", "tiers", "quality")
 TIER_KEYS = ("description", "asset", "sim", "bake")
 DEFAULT_QUALITY = "default"  #: the preset's own values, no tier
 Vec3 = tuple[float, float, float]
@@ -111,6 +114,17 @@ FIELD_TYPES: dict[str, tuple[Callable[..., StressField], dict[str, Param]]] = {
 }
 
 
+#: Why a field of this type does not tile (its stress is not periodic on a flat torus);
+#: a field type not named here is periodic (uniform, directional, across_grain) or, for
+#: images, periodic when its image repeats without a seam (:meth:`FieldSpec.tile_refusal`).
+NOT_PERIODIC = {
+    "impact": "its impact field radiates from one point, so it is not periodic",
+    "rings": "its rings are centred on one point, so they are not periodic",
+    "curvature_bias": "its field follows the surface's curvature, and a tile is flat",
+    "curvature_scale": "its field follows the surface's curvature, and a tile is flat",
+}
+
+
 @dataclass(frozen=True)
 class FieldSpec:
     """One stress field: its ``type``, its parameters (sorted (key, value) pairs, vectors
@@ -126,6 +140,17 @@ class FieldSpec:
         if self.type == "image" and base is not None and not Path(kw["image"]).is_absolute():
             kw["image"] = str(base / kw["image"])
         return FIELD_TYPES[self.type][0](**kw)
+
+    def tile_refusal(self, base: Path | None = None) -> str | None:
+        """Why this field cannot make a tileable material, or None when it can."""
+        if self.type in NOT_PERIODIC:
+            return NOT_PERIODIC[self.type]
+        if self.type == "image":
+            f = self.build(base)
+            if not f.tiles():
+                return (f"its image {Path(f.image).name} does not repeat without a seam "
+                        f"(its opposite edges differ)")
+        return None
 
 
 @dataclass(frozen=True)
@@ -156,6 +181,7 @@ class Preset:
     #: already in ``asset``, ``sim`` and ``bake``; these say where they came from
     quality: str = field(default=DEFAULT_QUALITY, compare=False)
     tiers: dict = field(default_factory=dict, compare=False)
+    tile: TileSpec = TileSpec()
 
     def passes(self) -> list[Pass]:
         """The simulation passes, for :func:`baker.pipeline.bake.bake`."""
@@ -172,6 +198,16 @@ class Preset:
         sel = "open" if self.fixed.selector == "open" else BelowHeight(self.fixed.height,
                                                                        self.fixed.axis)
         return lambda positions, faces: fixed_mask(positions, faces, sel)
+
+    def tile_refusal(self) -> str | None:
+        """Why this preset cannot bake a tileable material (one line, naming the field),
+        or None when every field is periodic."""
+        base = Path(self.source).parent if self.source else None
+        for i, f in enumerate(self.fields):
+            why = f.tile_refusal(base)
+            if why:
+                return f"preset {self.name!r} does not tile: fields[{i}] ({f.type}): {why}"
+        return None
 
     @property
     def asset_name(self) -> str:
@@ -328,6 +364,7 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
     sim, _ = construct(file, "sim", SimParams, params_of(SimParams), d.get("sim", {}))
     fixed, _ = construct(file, "fixed", FixedSpec, params_of(FixedSpec), d.get("fixed", {}))
     bake, _ = construct(file, "bake", BakeSettings, params_of(BakeSettings), d.get("bake", {}))
+    tile, _ = construct(file, "tile", TileSpec, params_of(TileSpec), d.get("tile", {}))
     colors, _ = construct(file, "colors", MaterialColors, params_of(MaterialColors),
                           d.get("colors", {}))
     _check_colors(file, colors)
@@ -368,7 +405,8 @@ def validate(file: str, d: dict, source: str = "") -> Preset:
         raise PresetError(file, "quality", f"expected one of {names} (the preset's [tiers]), "
                           f"got {quality!r}")
     return Preset(texts["name"], texts["description"], texts["scale"], asset, sim,
-                  tuple(fields), tuple(passes), fixed, bake, colors, source, quality, tiers)
+                  tuple(fields), tuple(passes), fixed, bake, colors, source, quality, tiers,
+                  tile)
 
 
 def _check_tiers(file: str, d: dict, asset: AssetSpec, sim: SimParams,

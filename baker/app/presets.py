@@ -20,6 +20,9 @@ table optional; defaults are the dataclasses'):
   SimParams overrides on top of ``[sim]``).  Without it there is one pass.
 * ``[fixed]`` — ``selector`` ``"none"``, ``"open"`` or ``"below"`` with ``height`` and
   ``axis`` (:mod:`sim.boundary`).
+* ``[tile]`` — the tileable material (``crackbake bake --tile``):
+  :class:`baker.pipeline.tile.TileSpec` fields (``size`` in world units, ``aspect``
+  "1:1" or "2:1", ``resolution``, ``triangles``, ``gap_width``).
 * ``[bake]`` — :class:`baker.pipeline.settings.BakeSettings` fields; ``[colors]`` —
   :class:`baker.package.material.MaterialColors` fields.
 * ``[tiers.<name>]`` — quality tiers: ``description``, and ``asset``, ``sim`` and ``bake``
@@ -247,7 +250,7 @@ def resolve_dict(preset: Preset) -> dict:
     d: dict[str, Any] = {"name": preset.name, "description": preset.description,
                          "scale": preset.scale, "asset": dc(preset.asset), "sim": dc(preset.sim),
                          "fixed": dc(preset.fixed), "bake": dc(preset.bake),
-                         "colors": dc(preset.colors)}
+                         "tile": dc(preset.tile), "colors": dc(preset.colors)}
     d["passes"] = [{"reset_stress": p.reset_stress, "sim": {k: _plain(v) for k, v in p.sim}}
                    for p in preset.pass_specs]
     d["fields"] = [{"type": f.type, "pass": f.pass_index, **{k: _plain(v) for k, v in f.params}}
@@ -284,7 +287,7 @@ def to_toml(preset: Preset) -> str:
     Preset)."""
     d = resolve_dict(preset)
     lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "description", "scale")]
-    for sec in ("asset", "sim", "fixed", "bake", "colors"):
+    for sec in ("asset", "sim", "fixed", "bake", "tile", "colors"):
         lines += ["", f"[{sec}]"] + [f"{k} = {_toml_value(v)}" for k, v in d[sec].items()]
     for arr in ("passes", "fields"):
         for t in d[arr]:

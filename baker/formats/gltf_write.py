@@ -218,7 +218,7 @@ def build_document(pkg: AssetPackage, images: list[dict]) -> tuple[dict, bytes]:
     }
     meshes = [{"name": pkg.name, "primitives": [primitive]}]
 
-    points, crack_uv, edges = pkg.cracks.points, pkg.cracks.uv, pkg.cracks.edges
+    points, crack_uv, edges = pkg.cracks.curves()
     if len(edges):
         lines = {
             "attributes": {

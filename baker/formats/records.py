@@ -30,7 +30,9 @@ def cracks_document(cracks: CrackGraph, meters_per_unit: float = 1.0) -> dict:
     """The crack graph as a JSON-ready dict (schema in the README).
 
     vertices: 3-D position on the output surface (mesh units) and UV (glTF convention);
-    ``boundary``: "fixed", "free" or null.  edges: vertex pairs, birth event (1-based),
+    ``boundary``: "fixed", "free" or null.  A tile's graph (``period`` set) is in tile
+    coordinates (x, y in [0, Lx) × [0, Ly), height) and each edge has ``wrap``: the tiles
+    to add to its second vertex to reach it from its first.  edges: vertex pairs, birth event (1-based),
     normalised birth time in [0, 1], pass index and opening width (mesh units).
     """
     verts = [{"position": p, "uv": u, "boundary": (b or None)}
@@ -43,7 +45,12 @@ def cracks_document(cracks: CrackGraph, meters_per_unit: float = 1.0) -> dict:
                                            np.round(cracks.birth_time, 7).tolist(),
                                            np.asarray(cracks.pass_index).tolist(),
                                            np.round(cracks.opening, 9).tolist())]
-    return {"format": CRACKS_FORMAT, "units": {"position": "mesh units",
+    doc_tile = {}
+    if cracks.period is not None:  # a tile: periodic, in tile coordinates
+        doc_tile["period"] = [float(x) for x in cracks.period]
+        for e, w in zip(edges, np.asarray(cracks.wrap).tolist()):
+            e["wrap"] = [int(w[0]), int(w[1])]
+    return {**doc_tile, "format": CRACKS_FORMAT, "units": {"position": "mesh units",
                                                "meters_per_unit": meters_per_unit,
                                                "uv": "glTF (0,0) top-left, v down",
                                                "opening": "mesh units",

@@ -347,8 +347,8 @@ def _author_cracks(stage, path, pkg: AssetPackage, width: float):
     from pxr import Sdf, UsdGeom, Vt
 
     curves = UsdGeom.BasisCurves.Define(stage, path)
-    edges = pkg.cracks.edges
-    points = np.ascontiguousarray(np.asarray(pkg.cracks.points)[edges.reshape(-1)], np.float32)
+    points, uv, edges = pkg.cracks.curves()
+    points = np.ascontiguousarray(np.asarray(points)[edges.reshape(-1)], np.float32)
     vp = Vt.Vec3fArray.FromNumpy(points)
     widths = Vt.FloatArray([float(width)])
     curves.CreateTypeAttr(UsdGeom.Tokens.linear)
@@ -361,7 +361,7 @@ def _author_cracks(stage, path, pkg: AssetPackage, width: float):
     curves.CreatePurposeAttr(UsdGeom.Tokens.guide)
     UsdGeom.PrimvarsAPI(curves).CreatePrimvar(
         "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(
-        Vt.Vec2fArray.FromNumpy(_st(np.asarray(pkg.cracks.uv)[edges.reshape(-1)])))
+        Vt.Vec2fArray.FromNumpy(_st(np.asarray(uv)[edges.reshape(-1)])))
     return curves
 
 

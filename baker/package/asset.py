@@ -109,6 +109,15 @@ class CrackGraph:
     pass_index : (E,) simulation pass of each edge.
     opening : (E,) gap width (mesh units; 0 for thin-line cracks).
     events : number of crack events of the run.
+    period : (Lx, Ly) for a tileable material, else None.  The graph is then periodic and
+        in tile coordinates: points in [0, Lx) × [0, Ly) (third coordinate the height
+        above the tile), UVs in [0, 1), and ``wrap`` (E, 2) int the whole tiles to add to
+        an edge's second point to reach it from its first ((0, 0) unless the edge crosses
+        the border).
+    wrap : see ``period``; None without one.
+    drawn : the curves the writers draw, (points (Q, 3), uv (Q, 2), edges (S, 2)), when
+        they differ from the graph (a tile's graph drawn on its material sample), else
+        None (see :meth:`curves`).
     """
 
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -120,6 +129,13 @@ class CrackGraph:
     pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     opening: np.ndarray = field(default_factory=lambda: np.zeros(0))
     events: int = 0
+    period: tuple[float, float] | None = None
+    wrap: np.ndarray | None = None
+    drawn: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def curves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(points, uv, edges) of the curves to draw: ``drawn``, or the graph itself."""
+        return self.drawn if self.drawn is not None else (self.points, self.uv, self.edges)
 
     def __post_init__(self):
         edges = np.asarray(self.edges)
@@ -138,6 +154,11 @@ class CrackGraph:
             if len(getattr(self, name)) != len(edges):
                 raise ValueError(f"cracks.{name}: expected {len(edges)} entries (one per edge)")
         object.__setattr__(self, "edges", np.ascontiguousarray(edges, dtype=np.int64))
+        if (self.period is None) != (self.wrap is None):
+            raise ValueError("cracks.wrap: expected wrap offsets exactly when a period is given")
+        if self.wrap is not None and np.shape(self.wrap) != (len(edges), 2):
+            raise ValueError(f"cracks.wrap: expected ({len(edges)}, 2) offsets, one per edge, "
+                             f"got shape {np.shape(self.wrap)}")
 
 
 @dataclass(frozen=True, eq=False)

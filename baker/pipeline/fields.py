@@ -43,14 +43,25 @@ class AtlasBoundField(StressField, ABC):
     separation_scale = initial_stress
 
 
-def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+def sample_bilinear(image: np.ndarray, uv: np.ndarray, wrap: bool = False) -> np.ndarray:
     """Sample an (H, W) image at texture coordinates ``uv`` (K, 2) → (K,).
 
     glTF convention: u to the right, v downward from the top-left corner (the image's
     first row); texel centres at (i + 0.5)/W; clamped to the edge texels (a stress image
-    covers the atlas once, it does not tile).
+    covers the atlas once, it does not tile) — or, with ``wrap``, repeated (a tile's
+    image: texel W − 1 is next to texel 0).
     """
     h, w = image.shape
+    if wrap:
+        x = np.mod(uv[:, 0] * w - 0.5, w)
+        y = np.mod(uv[:, 1] * h - 0.5, h)
+        x0 = np.floor(x).astype(np.int64) % w
+        y0 = np.floor(y).astype(np.int64) % h
+        x1, y1 = (x0 + 1) % w, (y0 + 1) % h
+        fx, fy = x - np.floor(x), y - np.floor(y)
+        top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
+        bot = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+        return top * (1 - fy) + bot * fy
     x = np.clip(uv[:, 0] * w - 0.5, 0.0, w - 1.0)
     y = np.clip(uv[:, 1] * h - 0.5, 0.0, h - 1.0)
     x0 = np.minimum(np.floor(x).astype(np.int64), w - 1)
@@ -62,9 +73,21 @@ def sample_bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return top * (1 - fy) + bot * fy
 
 
-def face_weights(image: np.ndarray, centroid_uv: np.ndarray) -> np.ndarray:
+def face_weights(image: np.ndarray, centroid_uv: np.ndarray, wrap: bool = False) -> np.ndarray:
     """Per-face stress weights 1 − intensity at each face centre's UV (black = 1)."""
-    return np.clip(1.0 - sample_bilinear(image, centroid_uv), 0.0, 1.0)
+    return np.clip(1.0 - sample_bilinear(image, centroid_uv, wrap), 0.0, 1.0)
+
+
+def image_tiles(image: np.ndarray, tolerance: float = 1.2) -> bool:
+    """Whether a stress image repeats without a seam: on both axes the mean absolute step
+    across its wrap (last column → first, last row → first) is at most ``tolerance`` ×
+    the mean step between neighbouring columns / rows (the tiles' own seam check)."""
+    img = np.asarray(image, np.float64)
+    for a in (0, 1):
+        wrap = np.abs(np.take(img, 0, axis=a) - np.take(img, -1, axis=a)).mean()
+        if wrap > tolerance * np.abs(np.diff(img, axis=a)).mean() + 1e-6:
+            return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -93,12 +116,17 @@ class ImageStress(AtlasBoundField):
             raise ValueError("ImageStress.image: expected the path of a grayscale image")
         UniformShrinkage(self.initial, self.rate, self.jitter)  # validates the numbers
 
-    def bind_atlas(self, param_uv: np.ndarray) -> StressField:
-        """The field for parameter-face corner UVs ``param_uv`` (P, 3, 2) (glTF convention)."""
+    def bind_atlas(self, param_uv: np.ndarray, wrap: bool = False) -> StressField:
+        """The field for parameter-face corner UVs ``param_uv`` (P, 3, 2) (glTF convention);
+        ``wrap``: the image repeats (a tile's UVs, which reach past [0, 1] across the wrap)."""
         img = read_grayscale(self.image)
 
         def weights(mesh) -> np.ndarray:
-            w = face_weights(img, face_centroid_uv(mesh, param_uv))
+            w = face_weights(img, face_centroid_uv(mesh, param_uv), wrap)
             return 1.0 - w if self.invert else w
 
         return Masked(UniformShrinkage(self.initial, self.rate, self.jitter), weights)
+
+    def tiles(self) -> bool:
+        """Whether the image repeats without a seam (:func:`image_tiles`)."""
+        return image_tiles(read_grayscale(self.image))
