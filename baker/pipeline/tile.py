@@ -121,19 +121,27 @@ def tile_edge(period: tuple[float, float], triangles: int) -> float:
 
 
 def draw_tile(res, cracked, settings: BakeSettings, period: tuple[float, float],
-              hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+              hw: tuple[int, int], origin: tuple[float, float] = (0.0, 0.0)
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Rasterise a periodic crack record into the tile: (H, W, N_CHANNELS) values with
-    the uncovered texels filled on the torus, and the (H, W) coverage."""
+    the uncovered texels filled on the torus, and the (H, W) coverage.
+
+    ``origin`` shifts the drawing by that fraction of the tile (UV units): drawn at
+    (½, ½), a tile is the one drawn at (0, 0) rolled by half its size — the border is
+    nowhere special (the tests check it).
+    """
     sign = 1.0 if settings.normal_convention == "opengl" else -1.0
     L, res_t = unwrapped_param_mesh(res, period)
     draw = surface_and_walls(L, res_t, cracked.positions, cracked.curl_height, cracked.walls,
                              sign, period=period)
-    uv, attr = periodic_copies(draw.uv, draw.attributes)
+    shift = np.asarray(origin, np.float64)
+    uv, attr = periodic_copies(draw.uv + shift, draw.attributes)
     faces = np.arange(uv.shape[0], dtype=np.int64).reshape(-1, 3)
     ras = raster.rasterize(uv, attr, faces, hw, supersample=settings.supersample)
     vals, cov = ras.values, ras.coverage
     if settings.mask_mode == "lines" and res.crack_roots.shape[0]:
         pts, idx, age = crack_line_segments(L, res_t)
+        pts = pts + shift
         margin = (0.5 * settings.line_width_px + 1.0) / min(hw)
         pts, idx, age = periodic_segments(pts, idx, age, margin)
         lines = raster.rasterize_line_values(pts, idx, age, hw, settings.line_width_px,

@@ -65,19 +65,27 @@ def periodic_copies(uv: np.ndarray, attributes: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Unshared triangles ``uv`` (3T, 2) with their ``attributes`` (3T, C), plus a copy
     shifted by every offset of :data:`OFFSETS` for each triangle that the shift brings
-    (partly) into [0, 1]²: what the rasteriser needs to wrap."""
+    (partly) into [0, 1]²: what the rasteriser needs to wrap.
+
+    Each copy is placed right after its triangle, so where triangles overlap (walls over
+    the surface) the same one wins wherever the tile's border is drawn ("the later face
+    wins", :func:`baker.pipeline.raster.rasterize`).
+    """
     tri = uv.reshape(-1, 3, 2)
     att = attributes.reshape(tri.shape[0], 3, -1)
     lo, hi = tri.min(axis=1), tri.max(axis=1)
     uvs, atts = [tri], [att]
+    owner = [np.arange(tri.shape[0])]
     for off in OFFSETS:
         o = np.asarray(off, np.float64)
         sel = np.all((lo + o < 1.0) & (hi + o > 0.0), axis=1)
         if sel.any():
             uvs.append(tri[sel] + o)
             atts.append(att[sel])
-    return (np.concatenate(uvs).reshape(-1, 2),
-            np.concatenate(atts).reshape(-1, attributes.shape[1]))
+            owner.append(np.flatnonzero(sel))
+    order = np.argsort(np.concatenate(owner), kind="stable")
+    return (np.concatenate(uvs)[order].reshape(-1, 2),
+            np.concatenate(atts)[order].reshape(-1, attributes.shape[1]))
 
 
 def periodic_segments(points: np.ndarray, segments: np.ndarray, values: np.ndarray,
@@ -130,14 +138,22 @@ def wrap_offsets(a: np.ndarray, b: np.ndarray, period: tuple[float, float]) -> n
     return np.rint((md - d) / np.asarray(period, np.float64)).astype(np.int64)
 
 
-def seam_steps(texels: np.ndarray) -> dict[str, tuple[float, float]]:
-    """The seam check of a tile's map ``texels`` (H, W[, C]): per axis, (mean absolute step
-    across the wrap — last column → first, last row → first —, mean absolute step between
-    neighbouring interior columns / rows).  A map that tiles has the first no larger than
-    the second (up to noise)."""
+def seam_steps(texels: np.ndarray, near: int = 4) -> dict[str, tuple[float, float, float]]:
+    """The seam check of a tile's map ``texels`` (H, W[, C]): per axis ("x": columns,
+    "y": rows), (mean absolute step across the wrap — last column → first, last row →
+    first —, mean absolute step between neighbouring interior columns / rows over the
+    whole map, the same over the ``near`` neighbouring pairs on either side of the
+    border).  A map that tiles has the first no larger than the others, up to noise: a
+    crack that runs along the border raises the step there as it raises the steps of the
+    pairs beside it, which is why the near reference is the steadier one."""
     t = np.asarray(texels, np.float64)
     t = t[..., None] if t.ndim == 2 else t
-    return {"x": (float(np.abs(t[:, 0] - t[:, -1]).mean()),
-                  float(np.abs(np.diff(t, axis=1)).mean())),
-            "y": (float(np.abs(t[0] - t[-1]).mean()),
-                  float(np.abs(np.diff(t, axis=0)).mean()))}
+    out = {}
+    for name, axis in (("x", 1), ("y", 0)):
+        d = np.abs(np.diff(t, axis=axis))
+        wrap = np.abs(np.take(t, 0, axis=axis) - np.take(t, -1, axis=axis)).mean()
+        n = d.shape[axis]
+        k = min(near, n // 2)
+        idx = np.r_[0:k, n - k:n]
+        out[name] = (float(wrap), float(d.mean()), float(np.take(d, idx, axis=axis).mean()))
+    return out

@@ -63,8 +63,8 @@ def test_periodic_copies_cover_the_tile_and_a_periodic_attribute_has_no_seam(hw,
     f = np.stack([np.sin(2 * np.pi * x + 1.2) * np.sin(2 * np.pi * y + 1.2)], axis=1)
     ras = _draw(pos, faces, f, period, hw)
     assert ras.coverage.min() > 0.999  # the whole tile, borders included
-    for axis, (wrap, interior) in seam_steps(ras.values).items():
-        assert wrap <= 1.2 * interior, axis
+    for axis, (wrap, interior, near) in seam_steps(ras.values).items():
+        assert wrap <= 1.2 * interior and wrap <= 1.2 * near, axis
     # without the copies the faces across the wrap leave the border uncovered
     bare = _draw(pos, faces, f, period, hw, copies=False)
     assert bare.coverage.min() < 0.9
@@ -72,9 +72,9 @@ def test_periodic_copies_cover_the_tile_and_a_periodic_attribute_has_no_seam(hw,
 
 def test_seam_check_fails_on_a_map_that_does_not_tile():
     ramp = np.tile(np.linspace(0.0, 1.0, 64), (64, 1))
-    (wx, ix), (wy, iy) = seam_steps(ramp)["x"], seam_steps(ramp)["y"]
-    assert wx > 1.2 * ix  # the ramp jumps from 1 back to 0 across the wrap
-    assert wy <= 1.2 * iy + 1e-12
+    (wx, ix, nx), (wy, iy, ny) = seam_steps(ramp)["x"], seam_steps(ramp)["y"]
+    assert wx > 1.2 * ix and wx > 1.2 * nx  # the ramp jumps from 1 back to 0 across the wrap
+    assert wy <= 1.2 * iy + 1e-12 and wy <= 1.2 * ny + 1e-12
 
 
 def test_fill_wraps_across_the_border():

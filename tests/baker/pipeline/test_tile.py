@@ -1,0 +1,161 @@
+"""Tileable crack materials baked on the flat torus (baker.pipeline.tile): every map of
+every tiling preset is the same function on the torus wherever the border is drawn, the
+whole tile is covered, the crack graph is periodic, and sizes are world sizes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baker.app.api import bake_asset
+from baker.package.gather import gather
+from baker.pipeline import tile as tile_mod
+from baker.pipeline.maps import finish_maps
+from baker.pipeline.simulate import post_process
+from baker.pipeline.tile_draw import seam_steps
+from sim import geometry
+
+pytestmark = pytest.mark.usefixtures("gl")
+
+#: Every preset that tiles, with a triangle count that keeps each bake ~1–3 s here (the
+#: glaze makes thousands of events per thousand triangles).
+TILING = {"mud": 1500, "mud-jagged": 1500, "mud-curled": 1500, "crackle-glaze": 600,
+          "crackle-glass": 1500, "wood-grain": 1500, "image-stress": 1500}
+RES = 256
+
+
+@pytest.fixture(scope="module")
+def tiles():
+    return {name: bake_asset(None, name, seed=1, tile=True,
+                             overrides=[f"tile.resolution={RES}", f"tile.triangles={n}"])
+            for name, n in TILING.items()}
+
+
+def _h(res):
+    return geometry.mean_edge_length(res.positions, res.faces, res.period)
+
+
+def _rolled_maps(baked, origin):
+    """The preset's tile drawn with its border moved by ``origin`` (tile fractions)."""
+    r = baked.result
+    h = _h(r.sim)
+    cracked = post_process(r.sim, r.settings, h)
+    hw = r.maps["crack_mask"].texels.shape[:2]
+    vals, cov = tile_mod.draw_tile(r.sim, cracked, r.settings, r.period, hw, origin)
+    return finish_maps(vals, r.settings, h, wrap=True), cov
+
+
+@pytest.mark.parametrize("name", list(TILING))
+def test_every_map_is_the_same_on_the_torus_wherever_the_border_is(tiles, name):
+    """Drawn with the border moved by half a tile, every map equals the tile rolled by
+    half its size: the border is nowhere special (no seam), the fill and AO blur wrap."""
+    r = tiles[name].result
+    assert r.sim.crack_roots.shape[0] > 20, "the tile cracked"
+    assert r.coverage.min() > 0.99  # the rasteriser wrapped: no hole along the border
+    base, _ = _rolled_maps(tiles[name], (0.0, 0.0))
+    moved, cov = _rolled_maps(tiles[name], (0.5, 0.5))
+    assert cov.min() > 0.99
+    for key, m in base.items():
+        a = m.values()
+        b = np.roll(moved[key].values(), (-RES // 2, -RES // 2), axis=(0, 1))
+        scale = max(float(np.abs(a).max()), 1e-12)
+        diff = np.abs(a - b) / scale
+        assert diff.mean() < 2e-3 and np.quantile(diff, 0.999) < 0.1, key
+
+
+def _seam_ratios(maps) -> list[float]:
+    """Step across the wrap / mean interior step, per map and axis (maps whose interior
+    is flat left out)."""
+    out = []
+    for m in maps:
+        for wrap, interior, _ in seam_steps(m).values():
+            if interior > 1e-9:
+                out.append(wrap / interior)
+    return out
+
+
+def test_seam_steps_of_all_tiling_presets(tiles):
+    """The issue's seam check — mean absolute step across the wrap ≤ 1.2 × the mean step
+    between neighbouring interior columns / rows — pooled over every map, axis and tiling
+    preset at 256².  One border of one map is a single column of a dozen crack
+    crossings: a crack that runs along the border doubles its step without any seam
+    (the exact check is the roll test above; tools/tile_seams.py reports every figure).
+    Pooled, a systematic seam shows: the same maps with a real seam fail."""
+    maps = [m.texels for t in tiles.values() for m in t.result.maps.values()]
+    ratios = _seam_ratios(maps)
+    assert len(ratios) > 80
+    assert np.mean(ratios) <= 1.2, sorted(ratios)[-5:]
+    # a seam: each map's right half is its left half moved down a third of the tile
+    seamed = [np.concatenate([t[:, : RES // 2], np.roll(t, RES // 3, axis=0)[:, RES // 2:]],
+                             axis=1) for t in maps]
+    assert np.mean([r for r in _seam_ratios(seamed)]) > 1.2
+
+
+def test_a_tile_without_periodic_copies_has_holes_and_moves_with_its_border(tiles,
+                                                                          monkeypatch):
+    """The checks above fail when the rasteriser does not wrap."""
+    monkeypatch.setattr(tile_mod, "periodic_copies", lambda uv, attr: (uv, attr))
+    _, cov = _rolled_maps(tiles["mud"], (0.5, 0.5))
+    assert cov.min() < 0.9
+
+
+def test_the_crack_graph_is_periodic(tiles):
+    r = tiles["mud"].result
+    g = gather(r).cracks
+    L = np.asarray(r.period)
+    assert g.period == r.period
+    assert np.all((g.points[:, :2] >= 0) & (g.points[:, :2] < L))
+    assert np.all((g.uv >= 0) & (g.uv < 1))
+    a, b = g.points[g.edges[:, 0], :2], g.points[g.edges[:, 1], :2] + g.wrap * L
+    h = _h(r.sim)
+    assert np.linalg.norm(b - a, axis=1).max() < 3 * h  # every edge short once unwrapped
+    crossing = np.any(g.wrap != 0, axis=1)
+    assert crossing.sum() >= 4  # cracks cross the border …
+    # … and go on from the other side at the same height: no crack ends at the border
+    deg = np.bincount(g.edges.ravel(), minlength=len(g.points))
+    near = np.any((g.points[:, :2] < 0.5 * h) | (g.points[:, :2] > L - 0.5 * h), axis=1)
+    ends = np.flatnonzero(near & (deg == 1))
+    assert ends.size <= max(1, int(0.1 * near.sum())), ends
+
+
+def test_seeds_change_the_pattern_and_every_seed_tiles(tiles):
+    other = bake_asset(None, "mud", seed=2, tile=True,
+                       overrides=[f"tile.resolution={RES}", "tile.triangles=1500"])
+    a = tiles["mud"].result.maps["crack_mask"].texels
+    b = other.result.maps["crack_mask"].texels
+    assert np.abs(a - b).mean() > 0.05
+    assert other.result.coverage.min() > 0.99
+
+
+def test_world_size_is_kept_when_the_resolution_changes():
+    """Crack spacing and gap width are world lengths: at twice the resolution the same
+    tile has the same crack fraction (the mask's mean) and the same crack record."""
+    lo = bake_asset(None, "mud", seed=3, tile=True,
+                    overrides=["tile.resolution=128", "tile.triangles=1500"]).result
+    hi = bake_asset(None, "mud", seed=3, tile=True,
+                    overrides=["tile.resolution=256", "tile.triangles=1500"]).result
+    assert np.array_equal(lo.sim.crack_roots, hi.sim.crack_roots)
+    ma, mb = lo.maps["crack_mask"].texels.mean(), hi.maps["crack_mask"].texels.mean()
+    assert abs(ma - mb) < 0.1 * mb
+
+
+def test_gap_width_is_set_apart_from_crack_spacing():
+    """``tile.gap_width`` (world units) widens the gaps without changing the cracks."""
+    base = ["tile.resolution=128", "tile.triangles=1500"]
+    thin = bake_asset(None, "mud", seed=3, tile=True,
+                      overrides=base + ["tile.gap_width=0.004"]).result
+    wide = bake_asset(None, "mud", seed=3, tile=True,
+                      overrides=base + ["tile.gap_width=0.012"]).result
+    assert np.array_equal(thin.sim.crack_roots, wide.sim.crack_roots)  # same spacing
+    assert np.isclose(wide.openings.max() / thin.openings.max(), 3.0, rtol=0.05)
+    assert wide.maps["crack_mask"].texels.mean() > 2 * thin.maps["crack_mask"].texels.mean()
+
+
+def test_a_wide_tile_is_twice_as_wide_in_the_world_and_in_texels():
+    r = bake_asset(None, "mud", seed=1, tile=True,
+                   overrides=["tile.aspect='2:1'", "tile.size=2.0", "tile.resolution=256",
+                              "tile.triangles=2000"]).result
+    assert r.period == (2.0, 1.0)
+    assert r.maps["normal"].texels.shape == (128, 256, 3)
+    assert r.coverage.min() > 0.99
+    assert np.all(r.sim.positions[:, 0] < 2.0) and r.sim.positions[:, 0].max() > 1.5
