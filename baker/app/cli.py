@@ -83,7 +83,8 @@ def cmd_bake(args) -> int:
 
     from .api import TileError
 
-    formats = _formats(args.format)
+    # a tileable material ships its glTF sample and its USD material by default
+    formats = _formats(args.format or ("glb,usda" if args.tile else "glb"))
     profile = _usage(get_profile, args.profile or "khronos", what="--profile: ").name
     if args.tile and args.input:
         raise UsageError(f"--tile makes a tileable material on its own domain: it takes no "
@@ -230,7 +231,7 @@ def parser() -> argparse.ArgumentParser:
                    "paper (the paper's triangle count); default: the preset's own values")
     b.add_argument("--seed", type=int, default=1)
     b.add_argument("--resolution", type=int)
-    b.add_argument("--format", default="glb", help="glb,gltf,usda,usdc,usdz (default glb)")
+    b.add_argument("--format", help="glb,gltf,usda,usdc,usdz (default glb; glb,usda with --tile)")
     b.add_argument("--profile", help="khronos (default), unreal, unity or godot")
     b.add_argument("--keep-uvs", action="store_true", help="keep the input mesh and its UVs")
     b.add_argument("--preset-colors", action="store_true",

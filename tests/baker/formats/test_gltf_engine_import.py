@@ -48,20 +48,16 @@ func _init():
 """
 
 
-def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
+def godot_import(tmp_path, glb) -> dict[str, str]:
+    """Import ``glb`` into a throw-away Godot project and report what the engine made of
+    it (the ``CRACKBAKE_*`` lines of :data:`SCRIPT`)."""
     godot = require_tool("godot3-server", "Debian's Godot 3 headless (.ci/run installs it)")
-    egl_or_skip()
-    pos, faces = primitives.plane(8, jitter=0.0)
-    res = bake(load_mesh_arrays(pos, faces, name="tile"), passes=mud_passes(),
-               settings=BakeSettings(resolution=128, sim_triangles=2000, output_faces=None),
-               seed=1)
-    ex = write_package(gather(res), tmp_path / "out", formats=("glb",))
     proj = tmp_path / "proj"
     proj.mkdir()
     (proj / "project.godot").write_text('config_version=4\n\n[application]\n'
                                         'config/name="crackbake-import-check"\n')
     (proj / "check.gd").write_text(SCRIPT)
-    shutil.copy(ex.assets["glb"], proj / "asset.glb")
+    shutil.copy(glb, proj / "asset.glb")
     # Godot 3.2's headless editor imports and then does not exit: wait for the import
     # (the .md5 stamp is written last), then stop it
     editor = subprocess.Popen([godot, "--path", str(proj), "--editor", "--quit"],
@@ -82,7 +78,35 @@ def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
                          text=True, timeout=120, stdin=subprocess.DEVNULL).stdout
     got = dict(line.split(": ", 1) for line in out.splitlines() if line.startswith("CRACKBAKE_"))
     assert got.get("CRACKBAKE_IMPORT") != "failed", out
+    return got
+
+
+def test_godot_imports_the_glb_with_its_normal_map(tmp_path):
+    require_tool("godot3-server", "Debian's Godot 3 headless (.ci/run installs it)")
+    egl_or_skip()
+    pos, faces = primitives.plane(8, jitter=0.0)
+    res = bake(load_mesh_arrays(pos, faces, name="tile"), passes=mud_passes(),
+               settings=BakeSettings(resolution=128, sim_triangles=2000, output_faces=None),
+               seed=1)
+    ex = write_package(gather(res), tmp_path / "out", formats=("glb",))
+    got = godot_import(tmp_path, ex.assets["glb"])
     assert int(got["CRACKBAKE_TRIANGLES"]) == res.L.atlas_faces.shape[0]
+    assert got["CRACKBAKE_NORMAL_ENABLED"] == "True"
+    assert int(got["CRACKBAKE_NORMAL_TEXTURE"]) == 128
+    assert int(got["CRACKBAKE_ALBEDO_TEXTURE"]) == 128
+
+
+def test_godot_imports_a_tile_material_sample(tmp_path):
+    """The 2 × 2 sample plane of a tileable material (8 triangles) with its maps."""
+    from baker.app.api import bake_asset, write_asset
+
+    require_tool("godot3-server", "Debian's Godot 3 headless (.ci/run installs it)")
+    egl_or_skip()
+    baked = bake_asset(None, "mud", seed=1, tile=True,
+                       overrides=["tile.resolution=128", "tile.triangles=1200"])
+    written = write_asset(baked, tmp_path / "out", formats=("glb",))
+    got = godot_import(tmp_path, written.assets["glb"])
+    assert int(got["CRACKBAKE_TRIANGLES"]) == 8
     assert got["CRACKBAKE_NORMAL_ENABLED"] == "True"
     assert int(got["CRACKBAKE_NORMAL_TEXTURE"]) == 128
     assert int(got["CRACKBAKE_ALBEDO_TEXTURE"]) == 128
