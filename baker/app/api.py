@@ -164,6 +164,8 @@ def package_asset(baked: BakedAsset, *, profile: str = "khronos", frames: int = 
         tex = read_image(tex)[0]          # the input's texture file (sRGB values in [0, 1])
     extras = {"preset": baked.preset.name, "seed": int(baked.seed),
               "tool_version": tool_version(), "profile": prof.name}
+    if baked.result.period is not None:  # a tileable material: its sample is 2 × 2 tiles
+        extras["tile"] = {"period": [float(x) for x in baked.result.period], "copies": 2}
     return gather(baked.result, profile=prof, colors=baked.preset.colors,
                   base_color_texture=tex, frames=frames, extras=extras)
 

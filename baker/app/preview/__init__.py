@@ -9,6 +9,9 @@
 Errors: :class:`PreviewError` (a ``ValueError``) names the file for a missing, unreadable
 or unsupported file; :class:`baker.pipeline.raster.EGLUnavailable` propagates when no GL
 context can be made.
+
+A tileable material (``crackbake bake --tile``) is shown as its tile repeated 3 × 3 on a
+plane, so the seams can be seen.
 """
 
 from __future__ import annotations
@@ -20,7 +23,10 @@ import numpy as np
 from baker.formats.images import write_png8
 
 from .render import BACKGROUND, render_views
-from .scene import PreviewError, Scene, load_scene
+from .scene import PreviewError, Scene, load_scene, repeat_tile
+
+#: How many times a tileable material's tile is shown per side.
+TILE_REPEAT = 3
 
 __all__ = ["BACKGROUND", "PreviewError", "Scene", "encode_srgb", "load_scene", "render_preview"]
 
@@ -64,6 +70,8 @@ def render_preview(path, out_png, *, size: int = 512, views: int = 4) -> Path:
     if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
         raise ValueError(f"views: expected an integer ≥ 1, got {views!r}")
     scene = load_scene(Path(path))
+    if "tile" in scene.extras:  # a tileable material: its tile repeated 3 × 3
+        scene = repeat_tile(scene, TILE_REPEAT)
     linear = render_views(scene, int(size), int(views))
     out = Path(out_png)
     write_png8(out, encode_srgb(linear), "sRGB")

@@ -8,7 +8,8 @@ a glTF (:mod:`baker.formats.gltf_read`) or USD (:mod:`baker.formats.usd_read`) a
   ``baseColorTexture`` × ``baseColorFactor`` (sRGB), ``normalTexture`` (its ``scale``;
   ``extras.crackbake.normal_green_down`` flips green), ``occlusionTexture`` (R,
   ``strength``) and ``metallicRoughnessTexture`` (G, B) × factors.  The ``LINES`` crack
-  mesh is not drawn: the cracks are already in the textures.
+  mesh is not drawn: the cracks are already in the textures.  A tileable material's
+  sample (root ``extras.crackbake.tile``) is shown repeated 3 × 3 (:func:`repeat_tile`).
 * **USD**: the first ``UsdGeom.Mesh`` (world transform, Z-up turned Y-up) and its bound
   ``UsdPreviewSurface``: ``diffuseColor``, ``normal`` (the texture's ``scale`` / ``bias``),
   ``occlusion``, ``roughness`` and ``metallic``, each a texture channel or a constant.
@@ -18,6 +19,7 @@ Images are decoded with :func:`baker.formats.images.decode_image`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -139,6 +141,17 @@ def _transform(scene_pos, normals, tangents, m4: np.ndarray):
     return pos, nrm, tan
 
 
+def repeat_tile(s: Scene, copies: int) -> Scene:
+    """A tileable material's sample (``extras["tile"]``: its ``copies`` per side) shown
+    ``copies`` × ``copies`` times instead: the plane scaled about its centre and its UVs
+    with it (the REPEAT sampler tiles the maps)."""
+    have = int(s.extras.get("tile", {}).get("copies", 2))
+    k = copies / have
+    centre = 0.5 * (s.positions.min(axis=0) + s.positions.max(axis=0))
+    pos = centre + (s.positions - centre) * np.array([k, 1.0, k])
+    return dataclasses.replace(s, positions=pos, uv=s.uv * k)
+
+
 def _check_scene(p: Path, s: Scene) -> None:
     if len(s.positions) < 3:
         raise PreviewError(f"{p}: the mesh has no triangles")
@@ -178,6 +191,8 @@ def _from_gltf(p: Path) -> Scene:
 
     s = Scene(positions=pos[idx], normals=nrm[idx], tangents=None if tan is None else tan[idx],
               uv=np.asarray(uv, np.float64)[idx])
+    root = doc.get("extras", {}).get("crackbake", {})
+    s.extras = dict(root) if isinstance(root, dict) else {}
     mat_i = prim.get("material")
     if mat_i is None:
         return s

@@ -89,3 +89,16 @@ def test_an_image_that_does_not_tile_refuses(tmp_path, capsys):
                str(tmp_path / "o"), *TINY])
     err = capsys.readouterr().err
     assert rc == 2 and "ramp.png does not repeat without a seam" in err, err
+
+
+def test_preview_of_a_tile_repeats_it_three_by_three(mud_tile, tmp_path):
+    from baker.app.preview import TILE_REPEAT, load_scene, render_preview, repeat_tile
+
+    scene = load_scene(Path(mud_tile["assets"]["glb"]))
+    assert scene.extras["tile"] == {"period": [1.0, 1.0], "copies": 2}
+    shown = repeat_tile(scene, TILE_REPEAT)
+    assert np.isclose(shown.uv.max() - shown.uv.min(), 3.0)          # 3 × 3 tiles …
+    assert np.allclose(np.ptp(shown.positions, axis=0), [3.0, 0.0, 3.0])  # … a tile each
+    out = render_preview(mud_tile["assets"]["glb"], tmp_path / "p.png", size=64, views=1)
+    img = read_image(out)[0]
+    assert img.shape[:2] == (64, 64) and img.std() > 0.01
