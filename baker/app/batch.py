@@ -48,7 +48,7 @@ class Job:
     folder names; ``dest``: ``<out>/<preset_name>/<asset>``; ``preset``: the resolved
     preset (None when it could not be loaded); ``hash``: of everything the output depends
     on (None when the input cannot be read, so the job always re-runs); ``error``: why the
-    job cannot even start, else None.
+    job cannot even start, else None; ``tile``: a tileable material (``bake --tile``).
     """
 
     index: int
@@ -63,6 +63,7 @@ class Job:
     preset: Preset | None
     hash: str | None
     error: str | None = None
+    tile: bool = False
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,8 @@ def plan(man: BatchManifest, out: Path) -> list[Job]:
                         error = (f"{what} {s!r}: expected a folder name (not empty, no '/' "
                                  "or '\\', not starting with '.')")
                         break
+            if error is None and a.tile and preset.tile_refusal():
+                error = preset.tile_refusal()
             if error is None and dest in seen:
                 error = (f"destination {folder}/{name} is also written by job "
                          f"{seen[dest] + 1}; give the asset a distinct name")
@@ -135,11 +138,12 @@ def plan(man: BatchManifest, out: Path) -> list[Job]:
             if error is None:
                 seen[dest] = len(jobs)
                 if in_hash is not None:
-                    h = _hash({"input": in_hash, "preset": to_toml(preset),
-                               "formats": list(man.formats), "profile": man.profile,
-                               "seed": a.seed, "name": name, "tool_version": version})
+                    what = {"input": in_hash, "preset": to_toml(preset),
+                            "formats": list(man.formats), "profile": man.profile,
+                            "seed": a.seed, "name": name, "tool_version": version}
+                    h = _hash({**what, "tile": True} if a.tile else what)
             jobs.append(Job(len(jobs), i, a.input, name, folder, dest, man.formats, man.profile,
-                            a.seed, preset, h, error))
+                            a.seed, preset, h, error, a.tile))
     return jobs
 
 
@@ -183,7 +187,8 @@ def run_job(job: Job) -> dict:
 
     t0 = time.perf_counter()
     try:
-        baked = bake_asset(job.input, job.preset, seed=job.seed, name=job.asset)
+        baked = bake_asset(job.input, job.preset, seed=job.seed, name=job.asset,
+                           tile=job.tile)
         written = write_asset(baked, job.dest, formats=job.formats, profile=job.profile)
         res = baked.result
         record = {"manifest": written.manifest.name, "crack_events": int(res.sim.n_events),

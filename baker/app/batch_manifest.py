@@ -15,6 +15,10 @@
     set = ["bake.resolution=256"] # optional per-entry overrides (as --set)
     seed = 7                      # optional
 
+    [[asset]]                     # tileable materials (as `crackbake bake --tile`), no input
+    presets = ["mud", "wood-grain"]
+    tile = true
+
 Every problem is a :class:`ManifestError` ``<file>: <key>: expected …, got …``.
 """
 
@@ -28,7 +32,7 @@ from baker.formats.write import formats as known_formats
 from baker.package.profiles import get_profile
 
 _TOP_KEYS = ("out", "formats", "profile", "seed", "asset")
-_ASSET_KEYS = ("input", "name", "presets", "set", "seed")
+_ASSET_KEYS = ("input", "name", "presets", "set", "seed", "tile")
 
 
 class ManifestError(ValueError):
@@ -39,13 +43,14 @@ class ManifestError(ValueError):
 class AssetEntry:
     """One ``[[asset]]`` table: ``input`` (absolute path or None for the built-in asset),
     ``name`` ("" for the default), ``presets`` (names or .toml paths as written),
-    ``overrides`` and ``seed``."""
+    ``overrides``, ``seed`` and ``tile`` (bake tileable materials: no input)."""
 
     input: Path | None
     name: str
     presets: tuple[str, ...]
     overrides: tuple[str, ...]
     seed: int
+    tile: bool = False
 
 
 @dataclass(frozen=True)
@@ -117,8 +122,12 @@ def read_manifest(path) -> BatchManifest:
         _need(_str_list(a.get("set", [])), shown, f"{key}.set", 'a list of "key=value" strings',
               a.get("set"))
         _need(_int(a.get("seed", seed)), shown, f"{key}.seed", "an integer", a.get("seed"))
+        tile = a.get("tile", False)
+        _need(isinstance(tile, bool), shown, f"{key}.tile", "true or false", tile)
+        _need(not (tile and a.get("input")), shown, f"{key}.tile",
+              "no input mesh with tile = true (a tile is its own domain)", a.get("input"))
         entries.append(AssetEntry(base / a["input"] if a.get("input") else None,
                                   a.get("name", ""), tuple(a["presets"]),
-                                  tuple(a.get("set", [])), int(a.get("seed", seed))))
+                                  tuple(a.get("set", [])), int(a.get("seed", seed)), tile))
     return BatchManifest(path.resolve(), doc.get("out"), tuple(formats), profile,
                          tuple(entries))
