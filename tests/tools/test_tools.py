@@ -91,8 +91,11 @@ def test_claims_quick():
 def test_gallery_quick(tmp_path):
     f = figures(run("gallery.py", "--quick", "--out", str(tmp_path), "--size", "32"))
     names = {p.stem for p in tmp_path.glob("*.png")}
-    assert names == {k[:-2] for k in f} and len(names) == len(list((REPO / "presets")
-                                                                    .glob("*.toml")))
+    assert names == {k[:-2] for k in f if not k.startswith("tile_")} and \
+        len(names) == len(list((REPO / "presets").glob("*.toml")))
+    tiles = {p.stem for p in (tmp_path / "tiles").glob("*.png")}
+    assert tiles == {k[5:-2] for k in f if k.startswith("tile_")}
+    assert {"mud", "wood-grain", "crackle-glaze"} <= tiles and "glass-impact" not in tiles
 
 
 def test_make_preset_images_reproduces_the_shipped_images(tmp_path):
