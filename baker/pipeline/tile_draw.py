@@ -111,18 +111,35 @@ def periodic_segments(points: np.ndarray, segments: np.ndarray, values: np.ndarr
 def fill_uncovered(values: np.ndarray, coverage: np.ndarray, background: np.ndarray,
                    reach_px: int) -> np.ndarray:
     """``values`` (H, W, C) with each texel no sample covered (slivers between a gap's
-    rim and its wall) given its nearest covered texel's value on the torus (the maps wrap,
-    so the nearest may be across the border), at most ``reach_px`` away; ``background``
-    beyond.  A tile is covered everywhere else, so this is not padding."""
-    from . import pad
+    rim and its wall) given a covered neighbour's value on the torus (the maps wrap, so
+    the neighbour may be across the border), growing one texel ring per step up to
+    ``reach_px`` steps; ``background`` beyond.  A tile is covered everywhere else, so
+    this is not padding, and the work is proportional to the holes (a handful of texels),
+    not to the map: a distance transform of the whole map took 2 s at 2048².
 
-    r = int(max(1, reach_px))
-    h, w = coverage.shape
-    r = min(r, h, w)
-    big = np.pad(values, ((r, r), (r, r), (0, 0)), mode="wrap")
-    cov = np.pad(coverage, r, mode="wrap")
-    out = pad.dilate(big, cov, r, background=background)
-    return out[r:r + h, r:r + w]
+    Each step, every empty texel next to a filled one (4-neighbourhood, in the fixed
+    order right, left, down, up) copies the first such neighbour's value: deterministic,
+    and the nearest filled texel in the 4-neighbour (taxicab) metric.
+    """
+    out = values.copy()
+    filled = coverage > 0
+    h, w = filled.shape
+    ys, xs = np.nonzero(~filled)
+    for _ in range(int(max(1, reach_px))):
+        if ys.size == 0:
+            break
+        got = np.zeros(ys.size, bool)
+        src_y, src_x = ys.copy(), xs.copy()
+        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            ny, nx = (ys + dy) % h, (xs + dx) % w
+            take = ~got & filled[ny, nx]
+            src_y[take], src_x[take] = ny[take], nx[take]
+            got |= take
+        out[ys[got], xs[got]] = out[src_y[got], src_x[got]]
+        filled[ys[got], xs[got]] = True
+        ys, xs = ys[~got], xs[~got]
+    out[ys, xs] = background
+    return out
 
 
 def tile_uv(points: np.ndarray, period: tuple[float, float]) -> np.ndarray:
