@@ -2,6 +2,7 @@
 every preset that tiles as a tileable material.
 
     python tools/gallery.py [--out docs/gallery] [--size 160] [--quick] [--no-tiles]
+                            [--only-tiles] [--tile-presets mud,wood-grain]
 
 The previews (``<preset>.png``, 2 views each, small so they can be committed) are what the
 README's gallery shows.  ``tiles/<preset>.png`` shows each tileable material's base colour
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny bakes (smoke test)")
     ap.add_argument("--no-tiles", action="store_true", help="skip the tileable materials")
     ap.add_argument("--only-tiles", action="store_true", help="only the tileable materials")
+    ap.add_argument("--tile-presets", help="comma-separated presets to tile (default: every "
+                    "one that tiles; those that do not are skipped)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -77,12 +80,13 @@ def main(argv=None) -> int:
             print(f"{name}_s: {time.perf_counter() - t:.2f}")
     if not a.no_tiles:
         (out / "tiles").mkdir(exist_ok=True)
-        for name, _ in list_presets():
+        names = a.tile_presets.split(",") if a.tile_presets else [n for n, _ in list_presets()]
+        for name in names:
             if load_preset(name).tile_refusal():
                 continue
             t = time.perf_counter()
             res = a.size * (1 if a.quick else 4)
-            over = [f"tile.resolution={res}"] + (["tile.triangles=800"] if a.quick else [])
+            over = [f"tile.resolution={res}"] + (["tile.triangles=300"] if a.quick else [])
             baked = bake_asset(None, name, overrides=over, seed=1, tile=True)
             write_png8(out / "tiles" / f"{name}.png", tile_sheet(baked, a.size), "sRGB")
             print(f"tile_{name}_s: {time.perf_counter() - t:.2f}")

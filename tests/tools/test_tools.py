@@ -32,7 +32,8 @@ def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
         "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_raster.py",
         "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
-        "gallery.py", "make_preset_images.py"}, "a new tool needs a smoke test here"
+        "gallery.py", "make_preset_images.py", "tile_seams.py"}, \
+        "a new tool needs a smoke test here"
 
 
 def test_bench_flatness_quick():
@@ -88,14 +89,22 @@ def test_claims_quick():
         assert 0 <= float(f[key]) < 100, key
 
 
+def test_tile_seams_quick():
+    f = figures(run("tile_seams.py", "--quick", "--presets", "mud,wood-grain"))
+    for name in ("mud", "wood-grain"):
+        assert 0 < float(f[f"{name}_64_median"]) < 100
+        assert f"{name}_64_crack_mask_x" in f
+
+
 def test_gallery_quick(tmp_path):
-    f = figures(run("gallery.py", "--quick", "--out", str(tmp_path), "--size", "32"))
+    f = figures(run("gallery.py", "--quick", "--out", str(tmp_path), "--size", "32",
+                    "--tile-presets", "mud,wood-grain,glass-impact"))
     names = {p.stem for p in tmp_path.glob("*.png")}
     assert names == {k[:-2] for k in f if not k.startswith("tile_")} and \
         len(names) == len(list((REPO / "presets").glob("*.toml")))
     tiles = {p.stem for p in (tmp_path / "tiles").glob("*.png")}
     assert tiles == {k[5:-2] for k in f if k.startswith("tile_")}
-    assert {"mud", "wood-grain", "crackle-glaze"} <= tiles and "glass-impact" not in tiles
+    assert tiles == {"mud", "wood-grain"}   # glass-impact does not tile
 
 
 def test_make_preset_images_reproduces_the_shipped_images(tmp_path):
