@@ -12,6 +12,11 @@ pass —, ``pad_s``, ``maps_s``), ``bake_s`` (all of them), ``gather_s`` (the as
 ``write_s`` (textures, .glb, records), ``total_s``, plus ``sim_triangles`` and
 ``crack_events``; the renderer is printed as ``renderer`` (llvmpipe here).  One warm-up
 bake at a tiny size first (JIT, GL context).
+
+Then a tileable material (``--no-tile`` skips it): a 2048² mud tile at ~80,000 simulated
+triangles (the issue's target: ≤ 15 s), ``tile_<stage>_s`` per stage, ``tile_bake_s``,
+``tile_write_s`` (maps, the glTF sample, cracks.json), ``tile_total_s``,
+``tile_sim_triangles`` and ``tile_crack_events``.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ def bumpy_sphere():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-tile", action="store_true", help="skip the tileable material")
     a = ap.parse_args(argv)
     passes = [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
     mesh = bumpy_sphere()
@@ -70,7 +76,34 @@ def main(argv=None) -> int:
     print(f"total_s: {t3 - t0:.3f}")
     print(f"sim_triangles: {res.sim.faces.shape[0]}")
     print(f"crack_events: {res.sim.n_events}")
+    if not a.no_tile:
+        bench_tile(a.quick)
     return 0
+
+
+def bench_tile(quick: bool) -> None:
+    """The tileable-material figures (module notes)."""
+    from baker.app.api import bake_asset, write_asset
+
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = bake_asset(None, "mud", seed=1, tile=True,
+                          overrides=["tile.resolution=64", "tile.triangles=1000"])
+        write_asset(warm, Path(tmp) / "warm")
+        over = ["tile.resolution=256", "tile.triangles=2000"] if quick else \
+            ["tile.resolution=2048", "tile.triangles=80000"]
+        t0 = time.perf_counter()
+        baked = bake_asset(None, "mud", seed=1, tile=True, overrides=over)
+        t1 = time.perf_counter()
+        write_asset(baked, Path(tmp) / "tile")
+        t2 = time.perf_counter()
+    res = baked.result
+    for k, v in res.timings.items():
+        print(f"tile_{k}_s: {v:.3f}")
+    print(f"tile_bake_s: {t1 - t0:.3f}")
+    print(f"tile_write_s: {t2 - t1:.3f}")
+    print(f"tile_total_s: {t2 - t0:.3f}")
+    print(f"tile_sim_triangles: {res.sim.faces.shape[0]}")
+    print(f"tile_crack_events: {res.sim.n_events}")
 
 
 if __name__ == "__main__":

@@ -62,6 +62,8 @@ def test_bench_bake_quick():
     for key in ("simulate_s", "rasterize_s", "bake_s", "gather_s", "write_s", "total_s"):
         assert float(f[key]) >= 0, key
     assert float(f["total_s"]) >= float(f["bake_s"]) and int(f["crack_events"]) > 0
+    assert float(f["tile_total_s"]) >= float(f["tile_bake_s"]) > 0
+    assert int(f["tile_crack_events"]) > 0
 
 
 def test_bench_raster_quick():
