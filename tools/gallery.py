@@ -64,6 +64,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny bakes (smoke test)")
     ap.add_argument("--no-tiles", action="store_true", help="skip the tileable materials")
     ap.add_argument("--only-tiles", action="store_true", help="only the tileable materials")
+    ap.add_argument("--tile-triangles", type=int,
+                    help="simulation triangles of each tile (default: the preset's)")
     ap.add_argument("--tile-presets", help="comma-separated presets to tile (default: every "
                     "one that tiles; those that do not are skipped)")
     a = ap.parse_args(argv)
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             res = a.size * (1 if a.quick else 4)
             over = [f"tile.resolution={res}"] + (["tile.triangles=300"] if a.quick else [])
+            if a.tile_triangles and not a.quick:
+                over.append(f"tile.triangles={a.tile_triangles}")
             baked = bake_asset(None, name, overrides=over, seed=1, tile=True)
             write_png8(out / "tiles" / f"{name}.png", tile_sheet(baked, a.size), "sRGB")
             print(f"tile_{name}_s: {time.perf_counter() - t:.2f}")
