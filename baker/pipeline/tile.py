@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import periodic
+
 from . import raster
 from .assembly import crack_line_segments, surface_and_walls
 from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, finish_maps
@@ -39,6 +41,14 @@ from .tangents import tangent_frames
 from .tile_draw import fill_uncovered, periodic_copies, periodic_segments, unwrapped_param_mesh
 
 ASPECTS = ("1:1", "2:1")
+#: Edges across the tile's short side the periodic mesh needs at least (sim.periodic).
+MIN_EDGES_PER_PERIOD = periodic.MIN_EDGES_PER_PERIOD
+
+
+def min_triangles(ratio: int) -> int:
+    """The fewest simulation triangles of a tile ``ratio`` : 1 (:func:`tile_edge` ≤ the
+    short side / :data:`MIN_EDGES_PER_PERIOD`), rounded up."""
+    return math.ceil(4.0 * ratio * MIN_EDGES_PER_PERIOD ** 2 / math.sqrt(3.0) * 1.001)
 
 
 @dataclass(frozen=True)
@@ -65,6 +75,12 @@ class TileSpec:
         if self.aspect == "2:1" and self.resolution is not None and self.resolution % 2:
             raise ValueError(f"TileSpec.resolution: expected an even width for aspect 2:1, "
                              f"got {self.resolution!r}")
+        if self.triangles is not None:
+            least = min_triangles(self.ratio)
+            if self.triangles < least:
+                raise ValueError(f"TileSpec.triangles: expected ≥ {least} for aspect "
+                                 f"{self.aspect} (the torus needs {MIN_EDGES_PER_PERIOD:g} edges "
+                                 f"across its short side), got {self.triangles!r}")
 
     @property
     def period(self) -> tuple[float, float]:

@@ -144,3 +144,11 @@ def test_tile_settings_are_world_sized():
         TileSpec(aspect="3:1")
     with pytest.raises(ValueError, match="even width"):
         TileSpec(aspect="2:1", resolution=257)
+
+
+def test_too_few_triangles_for_the_torus_is_refused_in_the_spec():
+    from baker.pipeline.tile import min_triangles
+
+    TileSpec(triangles=min_triangles(1))
+    with pytest.raises(ValueError, match="10 edges across its short side"):
+        TileSpec(aspect="2:1", triangles=min_triangles(1))
