@@ -30,10 +30,11 @@ def cracks_document(cracks: CrackGraph, meters_per_unit: float = 1.0) -> dict:
     """The crack graph as a JSON-ready dict (schema in the README).
 
     vertices: 3-D position on the output surface (mesh units) and UV (glTF convention);
-    ``boundary``: "fixed", "free" or null.  A tile's graph (``period`` set) is in tile
-    coordinates (x, y in [0, Lx) × [0, Ly), height) and each edge has ``wrap``: the tiles
-    to add to its second vertex to reach it from its first.  edges: vertex pairs, birth event (1-based),
-    normalised birth time in [0, 1], pass index and opening width (mesh units).
+    ``boundary``: "fixed", "free" or null.  edges: vertex pairs, birth event (1-based),
+    normalised birth time in [0, 1], pass index and opening width (mesh units).  A tile's
+    graph (``period`` set) is in tile coordinates (x, y in [0, Lx) × [0, Ly), height) and
+    each edge has ``wrap``: the tiles to add to its second vertex to reach it from its
+    first.
     """
     verts = [{"position": p, "uv": u, "boundary": (b or None)}
              for p, u, b in zip(_round(cracks.points), _round(cracks.uv),

@@ -132,8 +132,9 @@ def tile_settings(settings: BakeSettings, tile: TileSpec, h: float | None = None
 
 
 def tile_edge(period: tuple[float, float], triangles: int) -> float:
-    """Edge length of equilateral triangles tiling the Lx × Ly tile in ``triangles``."""
-    return math.sqrt(4.0 * period[0] * period[1] / (math.sqrt(3.0) * triangles))
+    """Edge length of equilateral triangles tiling the Lx × Ly tile in ``triangles``
+    (:func:`sim.periodic.edge_for_triangles`)."""
+    return periodic.edge_for_triangles(period, triangles)
 
 
 def draw_tile(res, cracked, settings: BakeSettings, period: tuple[float, float],
