@@ -16,6 +16,7 @@ that is renamed into place when complete.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -100,7 +101,7 @@ class TileError(ValueError):
 def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
                overrides: Sequence[str] = (), seed: int = 1, name: str | None = None,
                progress: Callable[[str, dict], None] | None = None,
-               tile: bool = False) -> BakedAsset:
+               tile: bool = False, meters_per_unit: float | None = None) -> BakedAsset:
     """Bake one asset in memory.
 
     Parameters
@@ -116,6 +117,8 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     tile : bake a tileable material instead (:func:`baker.pipeline.tile.bake_tile`, the
         preset's ``[tile]`` table): no input mesh; the maps are of the tile and the asset
         is its 2 × 2 material sample.
+    meters_per_unit : the input's unit in metres, replacing what the file says (glTF:
+        1.0; other formats: unknown, recorded as null and written as 1).
 
     Raises
     ------
@@ -133,6 +136,11 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     mesh = _source(source)
     if mesh is None:
         mesh = build_asset(p.asset, p.asset_name)
+    if meters_per_unit is not None:
+        if not (np.isfinite(meters_per_unit) and meters_per_unit > 0):
+            raise ValueError(f"meters_per_unit: expected a finite value > 0, got "
+                             f"{meters_per_unit!r}")
+        mesh = dataclasses.replace(mesh, meters_per_unit=float(meters_per_unit))
     settings = p.bake
     result = bake(mesh, passes=p.passes(), settings=settings, seed=seed, name=name,
                   fixed_selector=p.fixed_selector(), progress=progress)
@@ -166,8 +174,18 @@ def package_asset(baked: BakedAsset, *, profile: str = "khronos", frames: int = 
               "tool_version": tool_version(), "profile": prof.name}
     if baked.result.period is not None:  # a tileable material: its sample is 2 × 2 tiles
         extras["tile"] = {"period": [float(x) for x in baked.result.period], "copies": 2}
+    mpu = baked.result.meters_per_unit
     return gather(baked.result, profile=prof, colors=baked.preset.colors,
-                  base_color_texture=tex, frames=frames, extras=extras)
+                  base_color_texture=tex, frames=frames, extras=extras,
+                  meters_per_unit=1.0 if mpu is None else mpu)
+
+
+def input_record(result: BakeResult) -> dict:
+    """What the manifest and ``--json`` say about the input: ``repairs`` (kind → count,
+    the loader's :attr:`~baker.pipeline.load.LoadedMesh.repairs`), ``warnings`` and
+    ``meters_per_unit`` (null when the input does not say)."""
+    return {"repairs": {k: int(v) for k, v in sorted(result.repairs.items())},
+            "warnings": list(result.warnings), "meters_per_unit": result.meters_per_unit}
 
 
 def write_asset(baked: BakedAsset, dest, *, formats: Sequence[str] = ("glb",),
@@ -184,7 +202,8 @@ def write_asset(baked: BakedAsset, dest, *, formats: Sequence[str] = ("glb",),
     with folder_via_temp(dest) as work:
         written = write_package(pkg, work, names, preset=baked.preset.name, seed=baked.seed,
                                 tool_version=pkg.extras["tool_version"],
-                                extra={"profile": pkg.extras["profile"]})
+                                extra={"profile": pkg.extras["profile"],
+                                       **input_record(baked.result)})
     final = dest.resolve()
     moved = WrittenPackage(
         assets={k: final / v.name for k, v in written.assets.items()},

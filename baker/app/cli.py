@@ -3,7 +3,8 @@
 
     crackbake bake [INPUT] --preset NAME --out DIR [--quality TIER] [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs] [--preset-colors]
-                   [--faces N] [--frames N] [--tile] [--json] [--quiet] [--debug]
+                   [--faces N] [--meters-per-unit M] [--frames N] [--tile] [--json] [--quiet]
+                   [--debug]
     crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
     crackbake preview FILE [-o preview.png] [--size N] [--views N]
     crackbake presets [NAME]
@@ -77,7 +78,7 @@ def cmd_bake(args) -> int:
     from baker.package.profiles import get_profile
     from baker.pipeline.load import load_mesh
 
-    from .api import bake_asset, write_asset
+    from .api import bake_asset, input_record, write_asset
     from .builtin_assets import build_asset
     from .progress import Progress
 
@@ -90,6 +91,9 @@ def cmd_bake(args) -> int:
         raise UsageError(f"--tile makes a tileable material on its own domain: it takes no "
                          f"input mesh (got {args.input})")
     preset = _preset(args)
+    mpu = args.meters_per_unit
+    if mpu is not None and not (mpu > 0 and mpu < float("inf")):
+        raise UsageError(f"--meters-per-unit: expected a finite value > 0, got {mpu!r}")
     t0 = time.perf_counter()
     if args.tile:
         why = preset.tile_refusal()
@@ -108,7 +112,8 @@ def cmd_bake(args) -> int:
     prog = Progress(asset_name, args.quiet)
     try:
         try:
-            baked = bake_asset(mesh, preset, seed=args.seed, progress=prog, tile=args.tile)
+            baked = bake_asset(mesh, preset, seed=args.seed, progress=prog, tile=args.tile,
+                               meters_per_unit=args.meters_per_unit)
         except TileError as e:
             raise UsageError(str(e)) from e
         prog("write", {})
@@ -125,7 +130,7 @@ def cmd_bake(args) -> int:
                "frames": [str(written.folder / t.file) for t in written.package.frames],
                "crack_events": int(res.sim.n_events),
                "crack_edges": int(res.sim.crack_roots.shape[0]),
-               "warnings": list(res.warnings), "seconds": round(time.perf_counter() - t0, 3),
+               **input_record(res), "seconds": round(time.perf_counter() - t0, 3),
                "timings": {k: round(v, 4) for k, v in res.timings.items()}}
     if args.json:
         print(json.dumps(summary, sort_keys=True))
@@ -237,6 +242,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--preset-colors", action="store_true",
                    help="the preset's colours instead of the input's own material")
     b.add_argument("--faces", type=int, help="simplification target of the output mesh")
+    b.add_argument("--meters-per-unit", type=float, metavar="M",
+                   help="the input's unit in metres (glTF says 1; other formats do not)")
     b.add_argument("--frames", type=int, default=0, help="write N time-lapse frames")
     b.add_argument("--tile", action="store_true", help="bake a tileable material (the preset's "
                    "[tile]: size, aspect, resolution, triangles) instead of an asset; no INPUT")

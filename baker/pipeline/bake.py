@@ -63,6 +63,7 @@ class BakeResult:
     period : (Lx, Ly) for a tileable material (:func:`baker.pipeline.tile.bake_tile`: the
         maps are of the tile, ``sim`` lives on a flat torus, ``L`` is the 2 × 2 material
         sample), None for an asset.
+    meters_per_unit : the input's unit in metres (glTF: 1.0), None when unknown.
     """
 
     name: str
@@ -77,6 +78,7 @@ class BakeResult:
     timings: dict[str, float] = field(default_factory=dict)
     material: InputMaps | None = None
     period: tuple[float, float] | None = None
+    meters_per_unit: float | None = None
 
 
 def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
@@ -158,4 +160,5 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
         material = transfer_material(L, mesh, simplified, settings.resolution, settings.padding)
         timings["material"] = time.perf_counter() - t
     return BakeResult(name or mesh.name, L, res, maps, cov, cracked.openings, settings,
-                      dict(mesh.repairs), tuple(warnings), timings, material)
+                      dict(mesh.repairs), tuple(warnings), timings, material,
+                      meters_per_unit=mesh.meters_per_unit)

@@ -17,6 +17,10 @@ AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: skipped
 LIFT_CHUNK = 16384  #: lift: query points per batch (bounds the candidate-pair memory)
 #: closest_points: faces of this many nearest centroids are tried first (module notes)
 FAST_CANDIDATES = 12
+#: lift: a lifted face whose area projected on its unlifted normal is ≤ this × its
+#: unlifted area (collapsed or folded over) keeps its vertices on L
+LIFT_MIN_AREA = 0.05
+LIFT_GUARD_ROUNDS = 8  #: lift: rounds of putting such faces' vertices back on L
 
 
 def lift(S, input_positions, input_faces) -> np.ndarray:
@@ -34,9 +38,27 @@ def lift(S, input_positions, input_faces) -> np.ndarray:
 
     Returns
     -------
-    (n, 3) float64 — the lifted S positions.
+    (n, 3) float64 — the lifted S positions.  Where lifting would collapse or fold an S
+    face (two vertices landing on one sharp input edge or corner), that face's vertices
+    stay where they were on L (:data:`LIFT_MIN_AREA`), when ``S`` has ``faces``.
     """
     closest, _, _ = closest_points(S.positions, input_positions, input_faces)
+    faces = getattr(S, "faces", None)
+    if faces is None:
+        return closest
+    # At sharp input edges and corners (CAD parts) two S vertices can land on one closest
+    # point, collapsing or folding their faces; those vertices stay on L instead.
+    base = np.asarray(S.positions, np.float64)
+    faces = np.asarray(faces, np.int64)
+    n0 = _normals(base, faces)
+    for _ in range(LIFT_GUARD_ROUNDS):
+        n1 = _normals(closest, faces)
+        a0 = np.linalg.norm(n0, axis=1)
+        bad = (np.einsum("ij,ij->i", n0, n1) <= LIFT_MIN_AREA * a0 * a0)
+        if not bad.any():
+            break
+        v = np.unique(faces[bad])
+        closest[v] = base[v]
     return closest
 
 
@@ -88,6 +110,10 @@ def barycentric(p, a, b, c) -> np.ndarray:
     v = (d11 * d20 - d01 * d21) / den
     w = (d00 * d21 - d01 * d20) / den
     return np.column_stack([1.0 - v - w, v, w])
+def _normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(M, 3) face normals × twice the area."""
+    p = pos[faces]
+    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
 
 
 def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,9 +14,23 @@ import numpy as np
 
 from .load import LoadedMesh
 from .settings import BakeSettings
+from .repair import repair
 from .simplify import simplify
 from .tangents import TangentFrames, tangent_frames
 from .unwrap import unwrap
+
+
+LOW_DENSITY = 0.25  #: warn below this fraction of the ideal texel density (module docstring)
+
+
+def atlas_density(positions: np.ndarray, faces: np.ndarray, texels_per_unit: float,
+                  resolution: int) -> float:
+    """The atlas's texel density over the ideal one: ``texels_per_unit`` ÷ the density at
+    which the surface area would fill the resolution² page exactly (√(R² / area));
+    scale-free (1 = a perfect packing, ~0.7 typical for xatlas)."""
+    p = positions[faces]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    return float(texels_per_unit / (resolution / np.sqrt(area))) if area > 0 else 1.0
 
 
 @dataclass(frozen=True)
@@ -56,15 +70,31 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
     simplified = False
     if settings.output_faces is not None and fcs.shape[0] > settings.output_faces:
         pos, fcs = simplify(pos, fcs, target_faces=settings.output_faces)
+        # edge collapses can join sheets along an edge (non-manifold) or flip a face:
+        # L gets the loader's repairs too
+        fixed = repair(pos, fcs)
+        pos, fcs = fixed.positions, fixed.faces
         simplified = True
     timings["simplify"] = time.perf_counter() - t
     t = time.perf_counter()
-    atlas = unwrap(pos, fcs, resolution=settings.resolution,
-                   padding_px=max(2, settings.padding // 2), timeout_s=settings.unwrap_timeout_s)
+    want_pad = max(2, settings.padding // 2)
+    atlas = unwrap(pos, fcs, resolution=settings.resolution, padding_px=want_pad,
+                   timeout_s=settings.unwrap_timeout_s)
     timings["unwrap"] = time.perf_counter() - t
+    label = mesh.source or mesh.name
+    if atlas.padding_px < want_pad:
+        warnings.append(f"{label}: the UV charts fit the {settings.resolution}² atlas only "
+                        f"with {atlas.padding_px} px between charts instead of {want_pad}; "
+                        f"maps may bleed at lower mip levels")
+    density = atlas_density(pos, fcs, atlas.texels_per_unit, settings.resolution)
+    if density < LOW_DENSITY:
+        warnings.append(f"{label}: low texel density: the UV charts cover the surface at "
+                        f"{density:.0%} of the linear density one {settings.resolution}² "
+                        f"atlas could give (many small charts); raise the resolution or "
+                        f"lower output_faces")
     if atlas.overlapping_faces:
         # xatlas could not separate every chart: those faces share texels in every map
-        warnings.append(f"{mesh.source or mesh.name}: {atlas.overlapping_faces} faces overlap "
+        warnings.append(f"{label}: {atlas.overlapping_faces} faces overlap "
                         f"in the UV atlas; their maps are shared")
     apos = pos[atlas.vmapping]
     normals = None

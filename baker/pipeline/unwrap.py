@@ -27,6 +27,7 @@ Conventions
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -47,16 +48,26 @@ JITTER_SEED = 0  #: the jitter is seeded: the retry is deterministic too
 PACK_ATTEMPTS = 8  #: child: xatlas packs tried while searching the texel density
 PACK_SHRINK = 0.98  #: child: safety factor on the density that makes the atlas fit
 PACK_FILL = 0.9  #: child: stop searching the density once the atlas side is ≥ this × resolution
+SHRINK_ATTEMPTS = 12  #: child: further packs, halving the density, when none of those fit
 AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: refused
 #: xatlas ChartOptions tried in turn until the atlas has no overlapping UV triangles: its
 #: defaults first; with them xatlas folds a chart of Blender's Suzanne over itself, and
 #: more chart-growing iterations (or a lower merge cost) fix that.
 CHART_FALLBACKS = ({}, {"max_iterations": 4}, {"max_iterations": 4, "max_cost": 1.0})
+#: xatlas sees the mesh centred at these sizes in turn (its epsilons are absolute, and
+#: whether it folds a chart varies with the scale: Suzanne folds at 1 and 2, not at 10)
+UNIT_SCALES = (1.0, 10.0, 100.0)
+SCALE_RETRY_FACES = 5000  #: larger meshes skip the other scales (minutes) for LONE_ROUNDS
+LONE_ROUNDS = 2  #: last resort: faces still overlapping are charted apart, this many times
 OVERLAP_EPS = 1e-3  #: UV triangles overlap when they interpenetrate by > this many texels
 
 
 class UnwrapError(RuntimeError):
     """xatlas crashed twice, timed out, or could not pack the charts into one atlas."""
+
+
+class _NoFit(UnwrapError):
+    """The charts did not fit one atlas at any density tried (retried with less padding)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +94,7 @@ class Atlas:
         :data:`CHART_FALLBACKS`).
     overlapping_faces : int — faces whose UV triangle overlaps another's (0 unless every
         fallback overlapped; then the atlas with the fewest is returned).
+    proxy_faces : int — faces xatlas left out of every chart (slivers), charted apart.
     """
 
     vmapping: np.ndarray
@@ -97,6 +109,7 @@ class Atlas:
     jittered: bool
     chart_options: dict
     overlapping_faces: int
+    proxy_faces: int = 0
 
 
 def default_padding(resolution: int) -> int:
@@ -165,24 +178,56 @@ def unwrap(positions, faces, *, resolution: int = 2048, padding_px: int | None =
         raise ValueError(f"timeout_s: expected a positive number of seconds, got {timeout_s!r}")
 
     deadline = time.monotonic() + float(timeout_s)
+    # xatlas's epsilons are absolute: it sees the mesh centred and of unit size
+    lo, hi = pos.min(axis=0), pos.max(axis=0)
+    unit = (pos - 0.5 * (lo + hi)) / size
     best = None
-    for chart in CHART_FALLBACKS:
-        atlas = _attempt(pos, fcs, resolution, pad, chart, deadline, float(timeout_s))
-        if atlas.overlapping_faces == 0:
-            return atlas
-        if best is None or atlas.overlapping_faces < best.overlapping_faces:
+    scales = UNIT_SCALES if fcs.shape[0] <= SCALE_RETRY_FACES else UNIT_SCALES[:1]
+    for scale in scales:
+        for chart in CHART_FALLBACKS:
+            atlas = _fitting_attempt(unit * scale, fcs, resolution, pad, chart, deadline,
+                                     float(timeout_s))
+            atlas = dataclasses.replace(atlas, texels_per_unit=atlas.texels_per_unit * scale)
+            if best is None or atlas.overlapping_faces < best.overlapping_faces:
+                best = atlas
+            if best.overlapping_faces == 0:
+                break
+        if best.overlapping_faces == 0:
+            break
+    lone = np.zeros(fcs.shape[0], bool)
+    for _ in range(LONE_ROUNDS):  # last resort: chart the folded faces apart
+        if best.overlapping_faces == 0:
+            break
+        lone |= uv_overlaps(best.uv, best.faces, resolution)
+        atlas = _fitting_attempt(unit, fcs, resolution, pad, {}, deadline, float(timeout_s),
+                                 lone)
+        if atlas.overlapping_faces <= best.overlapping_faces:
             best = atlas
-    return best
+    return dataclasses.replace(best, texels_per_unit=best.texels_per_unit / size)
 
 
-def _attempt(pos, fcs, resolution, pad, chart, deadline, timeout_s) -> Atlas:
+def _fitting_attempt(pos, fcs, resolution, pad, chart, deadline, timeout_s, lone=None
+                     ) -> Atlas:
+    """:func:`_attempt` with the padding asked for, else less (halved down to 0) when the
+    charts do not fit one atlas at any density with it."""
+    pads = sorted({pad, pad // 2, min(pad, 1), 0}, reverse=True)
+    for i, p in enumerate(pads):
+        try:
+            return _attempt(pos, fcs, resolution, p, chart, deadline, timeout_s, lone)
+        except _NoFit as exc:
+            if i == len(pads) - 1:
+                raise UnwrapError(str(exc)) from None
+    raise AssertionError("unreachable")
+
+
+def _attempt(pos, fcs, resolution, pad, chart, deadline, timeout_s, lone=None) -> Atlas:
     """One xatlas run with the given chart options, retried once on jittered positions
     when the child crashes."""
     crashes = []
     for attempt in range(2):
         p_in = pos if attempt == 0 else jitter(pos)
         out, why = _run_child(p_in, fcs, resolution, pad, chart, deadline - time.monotonic(),
-                              timeout_s)
+                              timeout_s, lone)
         if out is not None:
             return _assemble(out, fcs, resolution, pad, chart, jittered=attempt == 1)
         crashes.append(why)
@@ -207,7 +252,7 @@ def _child_command() -> list[str]:
     return [sys.executable, "-m", "baker.pipeline.unwrap"]
 
 
-def _run_child(pos, fcs, resolution, pad, chart, timeout, timeout_s
+def _run_child(pos, fcs, resolution, pad, chart, timeout, timeout_s, lone=None
                ) -> tuple[dict | None, str]:
     """Run xatlas in a child process.
 
@@ -224,6 +269,7 @@ def _run_child(pos, fcs, resolution, pad, chart, timeout, timeout_s
     with tempfile.TemporaryDirectory(prefix="crackbake-unwrap-") as tmp:
         src, dst = os.path.join(tmp, "in.npz"), os.path.join(tmp, "out.npz")
         np.savez(src, positions=pos, faces=fcs, resolution=resolution, padding=pad,
+                 lone=np.zeros(fcs.shape[0], bool) if lone is None else lone,
                  **{"chart_" + k: v for k, v in chart.items()})
         try:
             proc = subprocess.run(_child_command() + [src, dst], env=env, capture_output=True,
@@ -235,6 +281,8 @@ def _run_child(pos, fcs, resolution, pad, chart, timeout, timeout_s
         err = proc.stderr.decode(errors="replace").strip()
         if proc.returncode < 0:
             return None, f"killed by signal {-proc.returncode}"
+        if proc.returncode == _EXIT_NO_FIT:
+            raise _NoFit(f"xatlas failed: {err.splitlines()[-1] if err else 'no message'}")
         if proc.returncode == _EXIT_REPORTED:
             raise UnwrapError(f"xatlas failed: {err.splitlines()[-1] if err else 'no message'}")
         if proc.returncode != 0:
@@ -262,7 +310,8 @@ def _assemble(out: dict, fcs: np.ndarray, resolution: int, pad: int, chart: dict
                  charts=int(face_chart.max()) + 1, utilization=float(out["utilization"]),
                  resolution=resolution, padding_px=pad,
                  texels_per_unit=float(out["texels_per_unit"]), jittered=jittered,
-                 chart_options=dict(chart), overlapping_faces=overlapping)
+                 chart_options=dict(chart), overlapping_faces=overlapping,
+                 proxy_faces=int(out.get("proxy_faces", 0)))
 
 
 def _face_charts(chart: np.ndarray) -> np.ndarray:
@@ -272,6 +321,10 @@ def _face_charts(chart: np.ndarray) -> np.ndarray:
     charts across colocated vertices, so one chart can hold faces that share no atlas
     vertex (meshes already split along UV seams, like fuze.obj).
     """
+    chart = chart.copy()
+    lost = np.nonzero(chart == NO_CHART)[0]  # not expected (proxies chart them): one each
+    chart[lost] = (chart[chart != NO_CHART].max() + 1 if lost.size < chart.size else 0) \
+        + np.arange(lost.size)
     labels, first = np.unique(chart, return_index=True)
     renum = np.zeros(int(chart.max()) + 1, np.int64)
     renum[labels[np.argsort(first, kind="stable")]] = np.arange(labels.size)
@@ -395,25 +448,47 @@ def _overlaps_py(tri, eps):
 
 # --------------------------------------------------------------------------- the child
 _EXIT_REPORTED = 3  #: child exit status for an error it caught and reported on stderr
+_EXIT_NO_FIT = 4  #: child exit status: the charts did not fit one atlas (reported on stderr)
+
+
+class _PackFailed(RuntimeError):
+    """The child could not pack the charts into one atlas."""
+
+
+NO_CHART = 0xFFFFFFFF  #: xatlas's chart index of a vertex in no chart (a face it ignored)
 
 
 def xatlas_pack(positions: np.ndarray, faces: np.ndarray, resolution: int, padding: int,
-                chart: dict | None = None) -> dict:
+                chart: dict | None = None, lone: np.ndarray | None = None) -> dict:
     """Run xatlas in this process (the child's work; call :func:`unwrap` instead).
 
     ``chart`` overrides xatlas ChartOptions fields (e.g. ``{"max_iterations": 4}``).
+    ``positions`` should be normalised (:func:`unwrap` passes them centred, unit size):
+    xatlas's epsilons are absolute.
+
+    Faces xatlas leaves out of every chart (chart index :data:`NO_CHART`: slivers below
+    its area epsilon) are charted apart, each as an equilateral proxy triangle of its own
+    longest edge (at least 1% of the mesh size), packed into the same atlas, so every face
+    gets texels.
 
     Returns a dict of ``vmapping`` (K,), ``faces`` (M, 3), ``texel`` (K, 2) texel
-    coordinates in the resolution² atlas, ``utilization``, ``texels_per_unit``.
+    coordinates in the resolution² atlas, ``vertex_chart`` (K,), ``utilization``,
+    ``texels_per_unit`` (texels per unit of ``positions``), ``proxy_faces``.
     """
     import xatlas
 
     p32 = np.ascontiguousarray(positions, dtype=np.float32)
-    i32 = np.ascontiguousarray(faces, dtype=np.uint32)
+    fcs = np.ascontiguousarray(faces, dtype=np.int64)
+    # faces charted apart as proxies: those asked for, and those xatlas leaves out
+    lone = np.zeros(fcs.shape[0], bool) if lone is None else np.asarray(lone, bool).copy()
 
     def generate(tpu: float):
         atlas = xatlas.Atlas()
-        atlas.add_mesh(p32, i32)
+        main = np.nonzero(~lone)[0]
+        if main.size:
+            atlas.add_mesh(p32, np.ascontiguousarray(fcs[main], dtype=np.uint32))
+        if lone.any():
+            atlas.add_mesh(*_proxies(positions, fcs[lone]))
         po = xatlas.PackOptions()
         po.resolution = resolution
         po.padding = padding
@@ -424,12 +499,84 @@ def xatlas_pack(positions: np.ndarray, faces: np.ndarray, resolution: int, paddi
         atlas.generate(co, po)
         return atlas
 
-    # Search the texel density: the largest tried that packs into one resolution² page,
-    # stopping once the page is PACK_FILL full.  The atlas side grows about linearly with
-    # the density, which gives the next guess; [fit, fail] brackets it.
     atlas = generate(0.0)  # xatlas estimates the density from the resolution
+    for _ in range(2):  # faces in no chart, or flattened to a point, are charted apart
+        if lone.all():
+            break
+        main = np.nonzero(~lone)[0]
+        _, idx, uvn = atlas.get_mesh(0)
+        _, vchart = atlas.get_mesh_vertex_assignment(0)
+        idx = idx.astype(np.int64).reshape(-1, 3)
+        t = uvn.astype(np.float64)[idx] * resolution
+        area = np.abs(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]))
+        missing = (vchart.astype(np.int64)[idx] == NO_CHART).any(1) | (area <= 1e-9)
+        if not missing.any():
+            break
+        lone[main[missing]] = True
+        atlas = generate(0.0)
+    best = _search_density(atlas, generate, resolution)
+    if best is None:
+        raise _PackFailed(f"could not pack the charts into one {resolution}² atlas "
+                           f"(last try: {atlas.atlas_count} atlases of "
+                           f"{atlas.width}×{atlas.height})")
+    atlas = best
+    w, h = atlas.width, atlas.height
+    vmapping = np.zeros(0, np.int64)
+    out_faces = np.zeros(fcs.shape, np.int64)
+    texel = np.zeros((0, 2))
+    vchart = np.zeros(0, np.int64)
+    parts = [np.nonzero(~lone)[0], np.nonzero(lone)[0]]
+    mesh = 0
+    for which, sel in enumerate(parts):
+        if sel.size == 0:
+            continue
+        vm, idx, uvn = atlas.get_mesh(mesh)
+        _, vc = atlas.get_mesh_vertex_assignment(mesh)
+        mesh += 1
+        idx = idx.astype(np.int64).reshape(-1, 3)
+        vm = vm.astype(np.int64)
+        if which == 1:  # proxy vertex 3i + k is corner k of lone face i
+            vm = fcs[sel].ravel()[vm]
+        out_faces[sel] = idx + vmapping.size
+        vmapping = np.concatenate([vmapping, vm])
+        texel = np.concatenate([texel, uvn.astype(np.float64) * np.array([w, h], np.float64)])
+        vc = vc.astype(np.int64)
+        vchart = np.concatenate([vchart, np.where(vc == NO_CHART, vc, vc + (
+            int(vchart[vchart != NO_CHART].max()) + 1 if (vchart != NO_CHART).any() else 0))])
+    util = float(atlas.utilization) * (w * h) / float(resolution * resolution)
+    return {"vmapping": vmapping, "faces": out_faces, "texel": texel, "vertex_chart": vchart,
+            "utilization": np.float64(util),
+            "texels_per_unit": np.float64(atlas.texels_per_unit),
+            "proxy_faces": np.int64(lone.sum())}
+
+
+def _proxies(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Separate equilateral triangles, one per face, with the face's longest edge (≥ a
+    small fraction of the mesh), placed apart from each other (xatlas joins charts over
+    colocated vertices).  Returns float32 positions (3F, 3) and uint32 faces (F, 3)."""
+    p = positions[faces]
+    edge = np.linalg.norm(p - p[:, [1, 2, 0]], axis=2).max(axis=1)
+    edge = np.maximum(edge, 1e-2 * _size(positions))  # above xatlas's area epsilon
+    tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, np.sqrt(0.75), 0.0]])
+    step = 2.0 * edge.max()
+    origin = positions.max(axis=0) + step
+    n = faces.shape[0]
+    base = origin + np.column_stack([np.arange(n) * step, np.zeros(n), np.zeros(n)])
+    verts = (base[:, None, :] + tri[None] * edge[:, None, None]).reshape(-1, 3)
+    return (np.ascontiguousarray(verts, np.float32),
+            np.arange(3 * n, dtype=np.uint32).reshape(-1, 3))
+
+
+def _search_density(atlas, generate, resolution: int):
+    """The atlas at the largest texel density tried that packs into one resolution² page.
+
+    Stops once the page is :data:`PACK_FILL` full, after :data:`PACK_ATTEMPTS` packs; when
+    none of those fit (many charts: a long tube at 256²), the density keeps halving, up to
+    :data:`SHRINK_ATTEMPTS` more packs.  The atlas side grows about linearly with the
+    density, which gives the next guess; [fit, fail] brackets it.  None when nothing fit.
+    """
     best, fit, fail = None, 0.0, np.inf
-    for _ in range(PACK_ATTEMPTS):
+    for attempt in range(PACK_ATTEMPTS + SHRINK_ATTEMPTS + 1):
         tpu, side = float(atlas.texels_per_unit), max(atlas.width, atlas.height)
         one = atlas.atlas_count == 1
         if one and side <= resolution:
@@ -439,28 +586,18 @@ def xatlas_pack(positions: np.ndarray, faces: np.ndarray, resolution: int, paddi
                 break
         else:
             fail = min(fail, tpu)
-        guess = tpu * resolution / side * PACK_SHRINK if one else tpu * 0.9
+        if attempt >= PACK_ATTEMPTS + (SHRINK_ATTEMPTS if best is None else 0):
+            break  # the last atlas generated has been judged
+        if one:  # the side grows about linearly with the density
+            guess = tpu * resolution / max(side, 1) * PACK_SHRINK
+        else:  # several pages: shrink, fast while nothing fits yet
+            guess = tpu * (0.5 if best is None and attempt >= PACK_ATTEMPTS - 1 else 0.9)
         if guess <= fit or guess >= fail:
             guess = 0.5 * (fit + fail) if np.isfinite(fail) else 1.1 * fit
+        if not guess > 0:
+            break
         atlas = generate(guess)
-    else:
-        tpu, side = float(atlas.texels_per_unit), max(atlas.width, atlas.height)
-        if atlas.atlas_count == 1 and side <= resolution and tpu > fit:
-            best = atlas
-    if best is None:
-        raise RuntimeError(f"could not pack the charts into one {resolution}² atlas "
-                           f"(last try: {atlas.atlas_count} atlases of "
-                           f"{atlas.width}×{atlas.height})")
-    atlas = best
-    vm, idx, uvn = atlas.get_mesh(0)
-    _, vchart = atlas.get_mesh_vertex_assignment(0)
-    w, h = atlas.width, atlas.height
-    texel = uvn.astype(np.float64) * np.array([w, h], np.float64)
-    util = float(atlas.utilization) * (w * h) / float(resolution * resolution)
-    return {"vmapping": vm.astype(np.int64), "faces": idx.astype(np.int64).reshape(-1, 3),
-            "texel": texel, "vertex_chart": vchart.astype(np.int64),
-            "utilization": np.float64(util),
-            "texels_per_unit": np.float64(atlas.texels_per_unit)}
+    return best
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -473,8 +610,11 @@ def main(argv: list[str] | None = None) -> int:
         with np.load(args[0]) as z:
             chart = {k[6:]: z[k].item() for k in z.files if k.startswith("chart_")}
             res = xatlas_pack(z["positions"], z["faces"], int(z["resolution"]),
-                              int(z["padding"]), chart)
+                              int(z["padding"]), chart, z["lone"] if "lone" in z.files else None)
         replace_via_temp(args[1], lambda tmp: np.savez(tmp, **res), keep_suffix=True)
+    except _PackFailed as exc:
+        sys.stderr.write(f"{type(exc).__name__}: {exc}\n")
+        return _EXIT_NO_FIT
     except ImportError as exc:
         sys.stderr.write(f"{exc} (install xatlas: pip install 'xatlas>=0.0.9,<0.1')\n")
         return _EXIT_REPORTED

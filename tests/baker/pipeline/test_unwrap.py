@@ -88,10 +88,12 @@ def test_unwrap_crash_is_retried_with_jitter(monkeypatch):
     monkeypatch.setattr(unwrap_mod, "_run_child", flaky)
     a = unwrap(p, f, resolution=128)
     assert a.jittered and len(calls) == 2
-    np.testing.assert_array_equal(calls[0], p)
-    moved = np.abs(calls[1] - p).max()
-    assert 0 < moved <= unwrap_mod.JITTER * np.ptp(p, axis=0).max()
-    np.testing.assert_array_equal(calls[1], unwrap_mod.jitter(p))  # seeded
+    # xatlas sees the mesh centred, of unit size (its epsilons are absolute)
+    unit = (p - 0.5 * (p.min(axis=0) + p.max(axis=0))) / np.ptp(p, axis=0).max()
+    np.testing.assert_allclose(calls[0], unit, rtol=0, atol=1e-15)
+    moved = np.abs(calls[1] - calls[0]).max()
+    assert 0 < moved <= unwrap_mod.JITTER * np.ptp(calls[0], axis=0).max()
+    np.testing.assert_array_equal(calls[1], unwrap_mod.jitter(calls[0]))  # seeded
     check_atlas(a, p, f)
 
 
@@ -101,3 +103,64 @@ def test_unwrap_real_crash_of_the_child_gives_unwrap_error(monkeypatch):
     p, f = icosphere(1)
     with pytest.raises(UnwrapError, match="crashed.*again after jittering"):
         unwrap(p, f, resolution=128)
+
+
+# --------------------------------------------------------------------------- never gives up
+def _grid(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, y = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+    pos = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    i = np.arange(n * (n + 1)).reshape(n, n + 1)[:, :n].ravel()
+    faces = np.concatenate([np.column_stack([i, i + 1, i + n + 2]),
+                            np.column_stack([i, i + n + 2, i + n + 1])])
+    return pos, faces
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_unwrap_is_scale_free(scale):
+    """xatlas sees the mesh at unit size: a grid at 1e-6 or 1e6 units gets the atlas the
+    unit grid gets (it used to fail to pack at 1e-6), its density in texels per unit
+    scaled by 1/scale."""
+    pos, faces = _grid(12)
+    pos[:, 2] = 0.05 * np.sin(4 * pos[:, 0])  # not flat: one chart would be too easy
+    ref = unwrap(pos, faces, resolution=128)
+    a = unwrap(pos * scale, faces, resolution=128)
+    check_atlas(a, pos * scale, faces)
+    np.testing.assert_allclose(a.uv, ref.uv, atol=1e-6)
+    assert a.texels_per_unit == pytest.approx(ref.texels_per_unit / scale, rel=1e-6)
+
+
+def test_unwrap_faces_xatlas_leaves_out_get_their_own_charts():
+    """Slivers below xatlas's (absolute) area epsilon end in no chart (chart index
+    0xFFFFFFFF, which once became a 32 GiB allocation); they are charted apart and every
+    face gets texels."""
+    pos, faces = _grid(6)
+    n = pos.shape[0]
+    # slivers: fans of needle triangles along the grid's top edge, 1e-9 of its size thick
+    extra = np.array([[x, 1.0 + 1e-9, 0.0] for x in np.linspace(0.05, 0.95, 7)])
+    pos = np.concatenate([pos, extra])
+    top = np.arange(6 * 7, 7 * 7)  # the last row of vertices, x = 0 .. 1
+    slivers = np.array([[top[k + 1], top[k], n + k] for k in range(6)])
+    faces = np.concatenate([faces, slivers])
+    a = unwrap(pos, faces, resolution=128)
+    assert a.proxy_faces >= 1
+    check_atlas(a, pos, faces)
+
+
+def test_unwrap_fits_with_less_padding_rather_than_fail():
+    """Many separate charts that cannot fit with the padding asked for: packed with less
+    (the bake then warns), not refused."""
+    rng = np.random.default_rng(3)
+    tris = rng.random((25, 1, 3)) * 10 + np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0.3]])
+    pos = tris.reshape(-1, 3)
+    faces = np.arange(pos.shape[0]).reshape(-1, 3)
+    a = unwrap(pos, faces, resolution=64, padding_px=8)
+    assert a.padding_px < 8
+    check_atlas(a, pos, faces)
+
+
+def test_unwrap_quadknot_at_256(meshes):
+    """A long tube with many charts packs into 256² (it failed: 2 atlases)."""
+    knot = load_mesh(meshes / "quadknot.obj")
+    pos, faces = knot.surface()
+    a = unwrap(pos, faces, resolution=256)
+    check_atlas(a, pos, faces)
