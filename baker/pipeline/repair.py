@@ -16,7 +16,8 @@ In order (:func:`repair`):
 4. **Orient** every sheet (faces connected across manifold edges) consistently: faces
    are flipped to agree with their neighbours (an edge of a non-orientable sheet, a
    Möbius strip, is cut instead), a closed sheet so that its volume is positive
-   (outward), an open one so that most of its faces keep the file's winding.
+   (outward; a sheet whose only boundary is cut non-manifold edges counts as closed),
+   an open one so that most of its faces keep the file's winding.
 5. Drop vertices no face uses.
 
 Everything is vectorised (numpy, scipy.sparse.csgraph) so a million-triangle scan is
@@ -173,10 +174,10 @@ def _sheets(pos: np.ndarray, fp: np.ndarray) -> tuple[np.ndarray, np.ndarray, in
     nsheet, sheet = connected_components(_graph(f0[keep_pair], f1[keep_pair], M),
                                          directed=False)
     closed = np.ones(nsheet, bool)
-    boundary_he = np.ones(3 * M, bool)
-    boundary_he[h0[keep_pair]] = False
-    boundary_he[h1[keep_pair]] = False
-    closed[np.unique(sheet[np.nonzero(boundary_he)[0] // 3])] = False
+    # closed: no free boundary edge (an edge of one face); a slit where a non-manifold
+    # edge was cut still encloses a volume (two CAD bodies touching along an edge)
+    free_he = count[eid] == 1
+    closed[np.unique(sheet[np.nonzero(free_he)[0] // 3])] = False
     p = pos[fp]
     vol = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2]))
     svol = np.bincount(sheet, np.where(flip, -vol, vol), nsheet)

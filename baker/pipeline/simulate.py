@@ -9,6 +9,7 @@ search (docs/baker.md, "one shared parameterisation").
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -54,13 +55,21 @@ def simulate_on(L: OutputMesh, mesh: LoadedMesh, simplified: bool, settings: Bak
     the passes and finish.  Returns the crack record and S's mean edge length h (mesh units); adds
     ``sim_mesh`` and ``simulate`` seconds to ``timings``."""
     t = time.perf_counter()
+    # The simulation runs on the mesh centred and scaled to unit size (its relaxation
+    # times, Δt and tolerances are in absolute units): a mesh at 1e-6 or 1e6 units
+    # cracks as at unit size.  Results are scaled back to mesh units below.
+    centre, size = _frame(L.positions)
+    lpos = _to_unit(L.positions, centre, size)
     # an isotropic S (sim.isomesh): no preferred edge direction for cracks to follow
-    S = isotropic_mesh(L.positions, L.faces, _edge_for(L.positions, L.faces,
-                                                       settings.sim_triangles))
-    spos = lift(S, mesh.positions, mesh.faces) if simplified else S.positions
+    S = isotropic_mesh(lpos, L.faces, _edge_for(lpos, L.faces, settings.sim_triangles))
+    if simplified:
+        ipos, ifaces = mesh.surface()
+        spos = lift(S, _to_unit(ipos, centre, size), ifaces)
+    else:
+        spos = S.positions
     timings["sim_mesh"] = time.perf_counter() - t
     t = time.perf_counter()
-    fixed = None if fixed_selector is None else fixed_selector(spos, S.faces)
+    fixed = None if fixed_selector is None else fixed_selector(spos * size + centre, S.faces)
     cm = CrackMesh(spos, S.faces, face_param=S.face_param, corner_bary=S.corner_bary,
                    fixed=fixed, condition_input=True)  # simplification leaves slivers
     sim = Simulation(cm, seed)
@@ -72,7 +81,33 @@ def simulate_on(L: OutputMesh, mesh: LoadedMesh, simplified: bool, settings: Bak
     if settings.finish and passes:
         finish_cracks(sim, passes[-1].params)
     timings["simulate"] = time.perf_counter() - t
-    return sim.result(), cm.mean_edge_length
+    res = sim.result()
+    res = dataclasses.replace(res, positions=res.positions * size + centre,
+                              displacement=res.displacement * size)
+    return res, cm.mean_edge_length * size
+
+
+UNIT_GRID = 2.0**-40  #: normalised positions snap to this grid (× the mesh size)
+
+
+def _to_unit(positions: np.ndarray, centre: np.ndarray, size: float) -> np.ndarray:
+    """Positions in the unit frame, snapped to :data:`UNIT_GRID`: the rounding of the
+    division (1 ulp, different at each scale) must not reach the simulation, whose crack
+    order is chaotic.  The identity frame is left exact."""
+    if size == 1.0 and not centre.any():
+        return positions
+    return np.round((positions - centre) / size / UNIT_GRID) * UNIT_GRID
+
+
+def _frame(positions: np.ndarray) -> tuple[np.ndarray, float]:
+    """Bounding-box centre (3,) and largest extent (1 for a point) of ``positions``; a
+    unit-size mesh centred at the origin (every built-in asset) is left as it is."""
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    ext = float((hi - lo).max())
+    centre = 0.5 * (lo + hi)
+    if ext == 1.0 and np.all(centre == 0.0):
+        return np.zeros(3), 1.0
+    return centre, (ext if ext > 0 else 1.0)
 
 
 def post_process(res: SimResult, settings: BakeSettings, h: float) -> CrackedSurface:
