@@ -4,7 +4,7 @@
 
 Each mesh runs in its own ``crackbake bake FILE --preset P --resolution R --format glb
 --json`` process (a crash or a memory error stays in that process).  One printed line per
-mesh, ``name: value``, with the outcome (``ok`` or the last line of the error), the repairs
+mesh, ``name: value`` (the file name in lower case, ``_`` for other characters), with the outcome (``ok`` or the last line of the error), the repairs
 the bake reported, the warnings and the wall time; then ``baked: k/n``.
 """
 
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -65,7 +66,8 @@ def main(argv=None) -> int:
                     f"{len(r['warnings'])}" + "".join(f" | {w}" for w in r["warnings"]))
         else:
             line = f"FAILED; {r['seconds']:.1f} s; {r['error']}"
-        print(f"{f.name}: {line}", flush=True)
+        key = re.sub(r"[^a-z0-9]+", "_", f.name.lower()).strip("_")
+        print(f"{key}: {line}", flush=True)
     print(f"baked: {ok}/{len(files)}")
     return 0 if ok == len(files) else 1
 

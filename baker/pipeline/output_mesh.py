@@ -15,12 +15,20 @@ import numpy as np
 from .load import LoadedMesh
 from .settings import BakeSettings
 from .repair import repair
-from .simplify import simplify
+from .simplify import cluster, simplify
 from .tangents import TangentFrames, tangent_frames
 from .unwrap import unwrap
 
 
+STALL = 2.0  #: simplification stalled when it leaves more than this × the target faces
 LOW_DENSITY = 0.25  #: warn below this fraction of the ideal texel density (module docstring)
+
+
+def _repaired(pos: np.ndarray, fcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edge collapses and clustering can join sheets along an edge (non-manifold) or flip
+    a face: L gets the loader's repairs too."""
+    fixed = repair(pos, fcs)
+    return fixed.positions, fixed.faces
 
 
 def atlas_density(positions: np.ndarray, faces: np.ndarray, texels_per_unit: float,
@@ -69,11 +77,18 @@ def output_mesh(mesh: LoadedMesh, settings: BakeSettings, timings: dict[str, flo
     pos, fcs = mesh.surface()  # the welded surface (same faces, same order): a new atlas
     simplified = False
     if settings.output_faces is not None and fcs.shape[0] > settings.output_faces:
-        pos, fcs = simplify(pos, fcs, target_faces=settings.output_faces)
-        # edge collapses can join sheets along an edge (non-manifold) or flip a face:
-        # L gets the loader's repairs too
-        fixed = repair(pos, fcs)
-        pos, fcs = fixed.positions, fixed.faces
+        target = settings.output_faces
+        pos, fcs = _repaired(*simplify(pos, fcs, target_faces=target))
+        if fcs.shape[0] > STALL * target:  # collapses stalled (slivers): cluster instead
+            got = fcs.shape[0]
+            cpos, cfcs = _repaired(*cluster(*mesh.surface(), target))
+            if cfcs.shape[0] > target:
+                cpos, cfcs = _repaired(*simplify(cpos, cfcs, target_faces=target))
+            if 0 < cfcs.shape[0] < got:
+                warnings.append(f"{mesh.source or mesh.name}: simplification stalled at "
+                                f"{got} faces (target {target}; slivers); the output mesh "
+                                f"was made by vertex clustering ({cfcs.shape[0]} faces)")
+                pos, fcs = cpos, cfcs
         simplified = True
     timings["simplify"] = time.perf_counter() - t
     t = time.perf_counter()

@@ -15,6 +15,7 @@ from .meshcheck import checked_mesh
 
 AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate (CrackMesh rejects them)
 AGGRESSIVENESS = 7.0  #: fast-simplification's default ``agg``: quality over speed
+CLUSTER_CELL = 0.7  #: cluster: grid cell side × the edge of target-many equilateral faces
 
 
 def simplify(positions, faces, *, target_faces: int | None = None, ratio: float | None = None
@@ -54,6 +55,36 @@ def simplify(positions, faces, *, target_faces: int | None = None, ratio: float 
     p2, f2 = fast_simplification.simplify(pos, fcs.astype(np.int32), target_reduction=reduction,
                                           agg=AGGRESSIVENESS)
     return clean(np.asarray(p2, dtype=np.float64), np.asarray(f2, dtype=np.int64))
+
+
+def cluster(positions: np.ndarray, faces: np.ndarray, target_faces: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering: merge the vertices in each cell of a grid sized for about
+    ``target_faces`` equilateral faces (each cell's vertices at their mean).
+
+    The fallback when edge collapses stall: fast-simplification refuses collapses that
+    would flip a face, and on CSG results and CAD fans of long thin triangles that stops
+    it at several times the target (boolean.glb: 3,108 of 600; a 43k-face gear: 10,627).
+    Clustering always reaches the size, at the price of faces that collapse (dropped by
+    :func:`baker.pipeline.repair.repair`, which also cuts the edges it makes
+    non-manifold); the simulation mesh is lifted back onto the input surface anyway.
+
+    Returns positions (N', 3) float64 and faces (M', 3) int64 (degenerate ones included:
+    repair them).
+    """
+    pos, fcs = checked_mesh(positions, faces)
+    p = pos[fcs]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    # a cell side of 0.7 equilateral edges gives about the target after collapses
+    cell = CLUSTER_CELL * math.sqrt(4.0 * area / (math.sqrt(3.0) * max(target_faces, 4)))
+    key = np.floor((pos - pos.min(axis=0)) / cell).astype(np.int64)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    n = int(inv.max()) + 1
+    rep = np.zeros((n, 3))
+    np.add.at(rep, inv, pos)
+    rep /= np.bincount(inv, minlength=n)[:, None]
+    return rep, inv[fcs]
 
 
 def _target(M: int, target_faces, ratio) -> int:

@@ -30,8 +30,8 @@ def figures(out: str) -> dict[str, str]:
 
 def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
-        "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_raster.py",
-        "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
+        "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_large.py",
+        "bench_raster.py", "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
         "gallery.py", "make_preset_images.py", "tile_seams.py"}, \
         "a new tool needs a smoke test here"
 
@@ -40,16 +40,6 @@ def test_bench_flatness_quick():
     f = figures(run("bench_flatness.py", "--quick"))
     assert int(f["sphere_mud_texels"]) > 0
     assert 0 <= float(f["sphere_mud_tilt_median_deg"]) <= float(f["sphere_mud_tilt_p99_deg"])
-
-
-def test_corpus_bakes_a_folder(tmp_path):
-    import trimesh
-
-    trimesh.creation.box((1.0, 1.0, 1.0)).export(tmp_path / "box.obj")
-    out = run("corpus.py", str(tmp_path), "--resolution", "64", "--set", "quality=draft",
-              "--set", "bake.sim_triangles=300")
-    assert out.strip().splitlines()[0].startswith("box.obj: ok;"), out
-    assert out.strip().splitlines()[-1] == "baked: 1/1"
 
 
 def test_bench_sim_quick():
@@ -113,3 +103,29 @@ def test_make_preset_images_reproduces_the_shipped_images(tmp_path):
     run("make_preset_images.py", "--out", str(tmp_path))
     for name in ("image-stress.png", "image-stress-region.png"):
         assert (tmp_path / name).read_bytes() == (REPO / "presets" / name).read_bytes()
+
+
+TINY = ["--set", "bake.sim_triangles=600", "--set", "bake.output_faces=300"]
+
+
+def test_corpus_quick(tmp_path):
+    """One good mesh and one that cannot be baked: a line each, then the count."""
+    import trimesh
+
+    trimesh.creation.box().export(str(tmp_path / "Box One.obj"))
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    done = subprocess.run([sys.executable, str(TOOLS / "corpus.py"), str(tmp_path),
+                           "--resolution", "64", "--set", "quality=draft", *TINY],
+                          capture_output=True, text=True, timeout=600, cwd=REPO, check=False)
+    assert done.returncode == 1, done.stderr[-2000:]  # not every mesh baked
+    f = figures(done.stdout)
+    assert f["box_one_obj"].startswith("ok;") and "repairs:" in f["box_one_obj"]
+    assert f["flat_obj"].startswith("FAILED;") and "degenerate" in f["flat_obj"]
+    assert f["baked"] == "1/2"
+
+
+def test_bench_large_quick():
+    f = figures(run("bench_large.py", "--triangles", "20000", "--resolution", "64",
+                    "--soup", *TINY))
+    assert int(f["scan_triangles"]) >= 20000 and "welded_vertices" in f["repairs"]
+    assert int(f["output_faces"]) <= 400 and float(f["peak_rss_mib"]) > 0

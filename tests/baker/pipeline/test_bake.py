@@ -363,3 +363,29 @@ def test_crack_age_is_each_cracks_birth_time_and_zero_elsewhere(bake_fixture, re
     assert within.mean() > 0.99
     exact = np.abs(a[:, None] - np.unique(times)[None]).min(axis=1) < tol
     assert exact.mean() > 0.6
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_a_mesh_bakes_to_the_same_maps_at_any_scale(scale):
+    """Every tolerance follows the mesh's size (weld, area, atlas density, sim element
+    size, gap width, wall depth; the simulation runs at unit size): the same sphere at
+    1e-6 or 1e6 units bakes to the maps it bakes to at unit size, its depth range in its
+    own units."""
+    egl_or_skip()
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(2)
+    s = BakeSettings(resolution=64, supersample=1, sim_triangles=1200, output_faces=None)
+
+    def one(k):
+        return bake(load_mesh_arrays(sphere.vertices * k, sphere.faces), passes=MUD,
+                    settings=s, seed=3)
+
+    ref, other = one(1.0), one(scale)
+    assert ref.sim.n_events == other.sim.n_events > 10
+    for key, m in ref.maps.items():
+        np.testing.assert_allclose(other.maps[key].texels, m.texels, atol=1e-5, err_msg=key)
+    lo, hi = other.maps["depth"].range
+    assert hi == pytest.approx(ref.maps["depth"].range[1] * scale, rel=1e-6) and hi > 0
+    np.testing.assert_allclose(other.openings, ref.openings * scale, rtol=1e-6,
+                               atol=1e-12 * scale)
