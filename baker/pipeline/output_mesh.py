@@ -20,7 +20,7 @@ from .tangents import TangentFrames, tangent_frames
 from .unwrap import unwrap
 
 
-STALL = 2.0  #: simplification stalled when it leaves more than this × the target faces
+STALL = 1.5  #: simplification stalled when it leaves more than this × the target faces
 LOW_DENSITY = 0.25  #: warn below this fraction of the ideal texel density (module docstring)
 
 
