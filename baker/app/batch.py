@@ -23,12 +23,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from baker.formats.atomic import write_text
+from baker.formats.atomic import folder_via_temp, write_bytes, write_text
 from baker.formats.records import sha256
 from baker.pipeline.load import InputError
 
+from .batch_exec import Where, run_jobs
+from .batch_inputs import input_bundle
+from .batch_job import JobSpec
 from .batch_manifest import BatchManifest, ManifestError, read_manifest
 from .preset_schema import Preset, PresetError
+from .report_html import IMAGE_NAMES, report_page
 
 __all__ = ["BatchReport", "Job", "ManifestError", "run_batch"]
 
@@ -37,6 +41,8 @@ JOB_FORMAT = "crackbake.batch-job/1"
 REPORT_NAME = "batch_report.json"
 REPORT_FORMAT = "crackbake.batch-report/1"
 LOCK_NAME = ".crackbake-batch.lock"
+HTML_NAME = "batch_report.html"
+REPORT_FILES = "batch_report_files"
 
 
 @dataclass(frozen=True)
@@ -108,13 +114,17 @@ def plan(man: BatchManifest, out: Path) -> list[Job]:
     seen: dict[Path, int] = {}
     for i, a in enumerate(man.assets):
         try:
-            in_hash = sha256(a.input) if a.input is not None else "builtin"
+            in_hash = input_bundle(a.input).digest() if a.input is not None else "builtin"
         except OSError:
             in_hash = None  # the job's load_mesh reports the problem in its own words
+        except ManifestError as e:
+            in_hash, entry_error = None, str(e)
+        else:
+            entry_error = None
         for spec in a.presets:
             is_file = spec.lower().endswith(".toml")
             folder = Path(spec).stem if is_file else spec
-            preset, error = None, None
+            preset, error = None, entry_error
             try:
                 preset = apply_overrides(str(base / spec) if is_file else spec, list(a.overrides))
                 folder = preset.name
@@ -123,6 +133,8 @@ def plan(man: BatchManifest, out: Path) -> list[Job]:
             name = a.name or (a.input.stem if a.input is not None
                               else preset.asset_name if preset is not None else folder)
             dest = out / folder / name
+            if error is None and folder == REPORT_FILES:
+                error = f"preset name {folder!r}: reserved for the batch report's images"
             if error is None:
                 for what, s in (("asset name", name), ("preset name", folder)):
                     if not _safe_component(s):
@@ -180,29 +192,6 @@ def _complete_job(job: Job) -> dict | None:
     return None if outputs is None else {**done, "outputs": outputs}
 
 
-def run_job(job: Job) -> dict:
-    """Run one job (in this process or a worker): bake, write into place, then the job
-    file.  Never raises for a failed bake: returns ``{"error": one line}``."""
-    from .api import bake_asset, write_asset
-
-    t0 = time.perf_counter()
-    try:
-        baked = bake_asset(job.input, job.preset, seed=job.seed, name=job.asset,
-                           tile=job.tile)
-        written = write_asset(baked, job.dest, formats=job.formats, profile=job.profile)
-        res = baked.result
-        record = {"manifest": written.manifest.name, "crack_events": int(res.sim.n_events),
-                  "crack_edges": int(res.sim.crack_roots.shape[0]),
-                  "warnings": list(res.warnings)}
-        if job.hash is not None:
-            write_text(job.dest / JOB_FILE, json.dumps(
-                {"format": JOB_FORMAT, "hash": job.hash, **record}, sort_keys=True,
-                indent=1) + "\n")
-        return {**record, "error": None, "seconds": time.perf_counter() - t0}
-    except Exception as e:  # noqa: BLE001 — every job is independent
-        return {"error": _one_line(e), "seconds": time.perf_counter() - t0}
-
-
 def _clean(out: Path, folders: set[str]) -> None:
     """Remove what a killed run left: hidden folders beside destinations, temp reports."""
     for f in folders:
@@ -235,50 +224,114 @@ def _lock(out: Path):
     return fh
 
 
+# --------------------------------------------------------------------------- client side
+
+def _spec(job: Job, bundles: dict, *, shared_fs: bool, report: bool) -> JobSpec:
+    """The job by value (its input read into a bundle once per manifest entry)."""
+    bundle = None
+    if job.input is not None:
+        if job.entry not in bundles:
+            try:
+                bundles[job.entry] = input_bundle(job.input)
+            except (OSError, ManifestError):
+                bundles[job.entry] = None   # the worker's loader names the problem
+        bundle = bundles[job.entry]
+    return JobSpec(job.index, job.asset, job.preset, job.formats, job.profile, job.seed,
+                   bundle, str(job.input) if job.input is not None else None,
+                   str(job.dest), shared_fs=shared_fs, report=report)
+
+
+def _place(job: Job, r: dict, shared_fs: bool) -> None:
+    """Write a finished job's files into ``job.dest`` (one folder renamed into place, its
+    job file inside) — or, with ``shared_fs``, only the job file beside what the worker
+    wrote.  Raises OSError/ValueError (the job then fails) when a file's bytes do not
+    match the hash the worker sent."""
+    doc = json.dumps({"format": JOB_FORMAT, "hash": job.hash, **r["record"]},
+                     sort_keys=True, indent=1) + "\n"
+    if shared_fs:
+        if job.hash is not None:
+            write_text(job.dest / JOB_FILE, doc)
+        return
+    with folder_via_temp(job.dest) as work:
+        for rel, data, digest in r["files"]:
+            if rel.startswith("/") or any(c in ("", ".", "..") for c in rel.split("/")):
+                raise ValueError(f"{rel!r}: expected a path inside the asset folder")
+            if hashlib.sha256(data).hexdigest() != digest:
+                raise ValueError(f"{rel}: the bytes received do not match the worker's hash")
+            p = work / rel
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(data)
+        if job.hash is not None:
+            (work / JOB_FILE).write_text(doc, encoding="utf-8")
+
+
+def _images(out_dir: Path, job: Job, images: dict[str, bytes] | None) -> dict[str, str]:
+    """Write (or, for ``None``, remove) the job's report images under
+    ``<out>/batch_report_files/<preset>/<asset>/``; returns name → path relative to out."""
+    folder = out_dir / REPORT_FILES / job.preset_name / job.asset
+    if images is None:
+        shutil.rmtree(folder, ignore_errors=True)
+        return {}
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, data in images.items():
+        write_bytes(folder / f"{name}.png", data)
+    return existing_images(out_dir, job)
+
+
+def existing_images(out_dir: Path, job: Job) -> dict[str, str]:
+    folder = out_dir / REPORT_FILES / job.preset_name / job.asset
+    return {n: (folder / f"{n}.png").relative_to(out_dir).as_posix()
+            for n in IMAGE_NAMES if (folder / f"{n}.png").is_file()}
+
+
+def _previous(out_dir: Path) -> dict[str, dict]:
+    """Rows of the previous report by destination (timings and place of a skipped job)."""
+    try:
+        doc = json.loads((out_dir / REPORT_NAME).read_text(encoding="utf-8"))
+        return {e["dest"]: e for e in doc["jobs"] if isinstance(e, dict) and "dest" in e}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
 def _row(job: Job, r: dict, out_dir: Path) -> dict:
+    rec = r.get("record") or {}
     return {"asset": job.asset, "preset": job.preset_name,
             "input": str(job.input) if job.input else None, "status": r["status"],
             "error": r["error"], "dest": job.dest.relative_to(out_dir).as_posix(),
             "seconds": round(float(r.get("seconds", 0.0)), 3), "hash": job.hash,
-            "seed": job.seed, "crack_events": r.get("crack_events"),
-            "crack_edges": r.get("crack_edges"), "manifest": r.get("manifest"),
-            "outputs": r.get("outputs") or []}
+            "seed": job.seed, "crack_events": rec.get("crack_events"),
+            "crack_edges": rec.get("crack_edges"), "manifest": rec.get("manifest"),
+            "stats": rec.get("stats"), "warnings": rec.get("warnings", []),
+            "repairs": rec.get("repairs", {}), "timings": r.get("timings", {}),
+            "where": r.get("where"), "started": r.get("started"),
+            "images": r.get("images_written", {}), "outputs": r.get("outputs") or []}
 
 
-def _run_all(todo: list[Job], jobs: int, finish) -> None:
-    if jobs == 1 or len(todo) <= 1:
-        for j in todo:
-            finish(j, run_job(j))
-        return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(run_job, j): j for j in todo}
-        for fut in as_completed(futures):
-            try:
-                r = fut.result()
-            except Exception as e:  # noqa: BLE001 — a worker died (BrokenProcessPool)
-                r = {"error": f"worker process failed: {_one_line(e)}", "seconds": 0.0}
-            finish(futures[fut], r)
-
-
-def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True,
-              out: str | None = None) -> BatchReport:
+def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True, out: str | None = None,
+              scheduler: str | None = None, cluster: int | None = None,
+              shared_fs: bool = False, report: bool = True) -> BatchReport:
     """Run every (asset × preset) job of a batch manifest (module docstring).
 
-    ``jobs``: worker processes (``ProcessPoolExecutor``, spawn; each creates its own EGL
-    context lazily); 1 runs in this process.  ``out`` overrides the manifest's ``out``
-    (relative to the current folder; the manifest's is relative to the manifest).
-    Logs one line per job and one summary line unless ``quiet``.  Raises
-    :class:`ManifestError` for an unreadable or invalid manifest; a failing job is
-    recorded in the report, never raised.
+    Where the jobs run (:mod:`.batch_exec`): ``scheduler`` (a Dask scheduler address,
+    ``tcp://host:port``), ``cluster`` (a Dask LocalCluster of that many worker
+    processes), else ``jobs`` local worker processes (1: this process).  ``shared_fs``:
+    the workers write the asset folders themselves (they see ``out`` at the same path);
+    otherwise they return the files by content and this process writes them.
+    ``report``: render each job's preview and thumbnails into ``batch_report.html``.
+    ``out`` overrides the manifest's ``out`` (relative to the current folder; the
+    manifest's is relative to the manifest).  Logs one line per job and one summary line
+    unless ``quiet``.  Raises :class:`ManifestError` for an unreadable or invalid manifest
+    or an unreachable scheduler; a failing job is recorded in the report, never raised.
+    Ctrl-C cancels the jobs still running, writes the report (``cancelled`` rows) and
+    re-raises: the next run resumes.
     """
     from .api import tool_version
 
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ManifestError(f"jobs: expected an integer ≥ 1, got {jobs!r}")
+    if cluster is not None and (isinstance(cluster, bool) or not isinstance(cluster, int)
+                                or cluster < 1):
+        raise ManifestError(f"cluster: expected a number of workers ≥ 1, got {cluster!r}")
     man = read_manifest(manifest_path)
     out_dir = (Path(out) if out is not None
                else man.path.parent / (man.out or "crackbake-out")).resolve()
@@ -292,6 +345,7 @@ def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True,
     try:
         todo_plan = plan(man, out_dir)
         _clean(out_dir, {j.preset_name for j in todo_plan if _safe_component(j.preset_name)})
+        previous = _previous(out_dir)
         results: dict[int, dict] = {}
         todo = []
         for j in todo_plan:
@@ -301,37 +355,69 @@ def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True,
                 continue
             done = _complete_job(j) if j.hash else None
             if done is not None:
-                results[j.index] = {"status": "skipped", "error": None, **done,
-                                    "seconds": time.perf_counter() - t0}
+                prev = previous.get(j.dest.relative_to(out_dir).as_posix(), {})
+                same = prev.get("hash") == j.hash
+                results[j.index] = {
+                    "status": "skipped", "error": None, "outputs": done.pop("outputs"),
+                    "record": done, "seconds": time.perf_counter() - t0,
+                    "timings": prev.get("timings", {}) if same else {},
+                    "where": prev.get("where") if same else None,
+                    "started": prev.get("started") if same else None,
+                    "images_written": existing_images(out_dir, j)}
             else:
                 todo.append(j)
         n = len(todo_plan)
+        by_index = {j.index: j for j in todo}
 
-        def finish(j: Job, r: dict) -> None:
+        def finish(spec: JobSpec, r: dict) -> None:
+            j = by_index[spec.index]
             if r["error"] is None:
-                r["status"] = "baked"
-                r["outputs"] = _outputs(j.dest, r["manifest"], verify=False)
-            else:
-                r["status"] = "failed"
+                try:
+                    _place(j, r, shared_fs)
+                    r["outputs"] = _outputs(j.dest, r["record"]["manifest"], verify=False)
+                    r["images_written"] = _images(out_dir, j, r.get("images", {}))
+                except (OSError, ValueError) as e:
+                    r["error"] = f"writing {j.dest}: {_one_line(e)}"
+            r.pop("files", None)
+            r.pop("images", None)
+            r["status"] = "baked" if r["error"] is None else "failed"
+            if r["error"] is not None:
+                _images(out_dir, j, None)
             results[j.index] = r
+            place = (r.get("where") or {}).get("worker", "local")
             log(f"[{len(results)}/{n}] {r['status']} {j.preset_name}/{j.asset}"
-                + (f": {r['error']}" if r["error"] else f" in {r['seconds']:.1f} s"))
+                + (f": {r['error']}" if r["error"] else f" in {r['seconds']:.1f} s on {place}"))
 
+        where = Where(jobs=jobs, scheduler=scheduler, local=cluster)
         log(f"{n} jobs: {sum(r['status'] == 'skipped' for r in results.values())} up to date, "
-            f"{len(todo)} to bake into {out_dir}")
-        _run_all(todo, jobs, finish)
+            f"{len(todo)} to bake into {out_dir} ({where.kind})")
+        bundles: dict[int, object] = {}
+        specs = [_spec(j, bundles, shared_fs=shared_fs, report=report) for j in todo]
+        bundles.clear()
+        interrupted = None
+        try:
+            run_jobs(specs, where, finish, log)
+        except KeyboardInterrupt as e:
+            interrupted = e
+            for j in todo:
+                results.setdefault(j.index, {"status": "cancelled", "error": "cancelled (Ctrl-C)",
+                                             "seconds": 0.0})
         entries = [_row(j, results[j.index], out_dir) for j in todo_plan]
         counts = {s: sum(e["status"] == s for e in entries) for s in ("baked", "skipped",
                                                                       "failed")}
-        report = out_dir / REPORT_NAME
-        write_text(report, json.dumps(
-            {"format": REPORT_FORMAT, "manifest": str(man.path), "out": str(out_dir),
-             "tool_version": tool_version(), "jobs": entries, **counts},
-            sort_keys=True, indent=1) + "\n")
+        report_path = out_dir / REPORT_NAME
+        doc = {"format": REPORT_FORMAT, "manifest": str(man.path), "out": str(out_dir),
+               "tool_version": tool_version(), "where": where.kind, "jobs": entries, **counts}
+        write_text(report_path, json.dumps(doc, sort_keys=True, indent=1) + "\n")
+        write_text(out_dir / HTML_NAME, report_page(doc, title=f"crackbake batch: {man.path.name}"))
+        if interrupted is not None:
+            log(f"batch cancelled: {counts['baked']} baked, {counts['skipped']} skipped; the "
+                "next run resumes")
+            raise interrupted
         log(f"batch: {counts['baked']} baked, {counts['skipped']} skipped, {counts['failed']} "
-            f"failed; report {report}")
-        return BatchReport(entries, counts["failed"], counts["skipped"], counts["baked"], report)
+            f"failed; report {report_path}, {out_dir / HTML_NAME}")
+        return BatchReport(entries, counts["failed"], counts["skipped"], counts["baked"],
+                           report_path)
     finally:
         if lock is not None:
             lock.close()
-

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from conftest import REPO, assert_colour_tags
 
-from baker.app.batch import JOB_FILE, ManifestError, run_batch
+from baker.app.batch import JOB_FILE, REPORT_FILES, ManifestError, run_batch
 from baker.formats.records import sha256
 
 pytestmark = pytest.mark.usefixtures("gl")  # every test bakes through a real EGL context
@@ -52,7 +52,8 @@ def intact(dest: Path) -> bool:
 
 def snapshot(out: Path) -> dict[str, str]:
     return {p.relative_to(out).as_posix(): sha256(p) for p in sorted(out.rglob("*"))
-            if p.is_file() and p.name not in ("batch_report.json", ".crackbake-batch.lock")}
+            if p.is_file() and p.name not in ("batch_report.json", "batch_report.html",
+                                                   ".crackbake-batch.lock")}
 
 
 def hidden_dirs(out: Path) -> list[Path]:
@@ -141,19 +142,23 @@ def test_sigkill_mid_run_then_rerun_completes(first):
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 240     # generous: the machine may be shared
+        seen = False
         while time.monotonic() < deadline and proc.poll() is None:
             if list(out.glob(f"*/*/{JOB_FILE}")):
+                seen = True
                 break
-            time.sleep(0.02)
+            time.sleep(0.01)
         assert proc.poll() is None, "the batch finished before it could be killed"
+        assert seen, "no job finished within the deadline"
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
     # what a kill leaves: complete destinations, hidden temp folders, nothing partial
     for dest in out.glob("*/[!.]*"):
-        assert intact(dest), dest
+        if dest.parent.name != REPORT_FILES:
+            assert intact(dest), dest
     print("left by the kill:", [p.name for p in hidden_dirs(out)])
     rep = run_batch(d / "killed.toml")
     assert rep.failed == 0 and rep.baked + rep.skipped == 4
