@@ -3,9 +3,10 @@
 
     crackbake bake [INPUT] --preset NAME --out DIR [--quality TIER] [--set key=value …] [--seed N]
                    [--resolution N] [--format glb,usdz,…] [--profile P] [--keep-uvs] [--preset-colors]
-                   [--faces N] [--meters-per-unit M] [--frames N] [--tile] [--json] [--quiet]
-                   [--debug]
-    crackbake batch MANIFEST.toml [--jobs N] [--out DIR] [--json]
+                   [--faces N] [--meters-per-unit M] [--frames N] [--tile] [--report] [--json]
+                   [--quiet] [--debug]
+    crackbake batch MANIFEST.toml [--jobs N | --cluster local:N | --scheduler tcp://HOST:PORT]
+                    [--shared-fs] [--no-report] [--out DIR] [--json]
     crackbake preview FILE [-o preview.png] [--size N] [--views N]
     crackbake presets [NAME]
     crackbake validate FILE … | --install
@@ -132,6 +133,11 @@ def cmd_bake(args) -> int:
                "crack_edges": int(res.sim.crack_roots.shape[0]),
                **input_record(res), "seconds": round(time.perf_counter() - t0, 3),
                "timings": {k: round(v, 4) for k, v in res.timings.items()}}
+    if args.report:
+        from .report_html import write_bake_report
+
+        summary["report"] = str(write_bake_report(baked, written, Path(args.out),
+                                                  seconds=summary["seconds"]))
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
@@ -156,11 +162,17 @@ def cmd_preview(args) -> int:
 
 def cmd_batch(args) -> int:
     from .batch import ManifestError, run_batch
+    from .batch_exec import parse_cluster
 
     if args.jobs < 1:
         raise UsageError(f"--jobs: expected ≥ 1, got {args.jobs}")
+    if args.scheduler and args.cluster:
+        raise UsageError("--scheduler and --cluster: expected one of them, not both")
     try:
-        rep = run_batch(args.manifest, jobs=args.jobs, quiet=args.quiet, out=args.out)
+        local = parse_cluster(args.cluster) if args.cluster else None
+        rep = run_batch(args.manifest, jobs=args.jobs, quiet=args.quiet, out=args.out,
+                        scheduler=args.scheduler, cluster=local, shared_fs=args.shared_fs,
+                        report=not args.no_report)
     except ManifestError as e:
         raise UsageError(str(e)) from e
     if args.json:   # run_batch itself logs the summary line (unless quiet)
@@ -247,6 +259,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--frames", type=int, default=0, help="write N time-lapse frames")
     b.add_argument("--tile", action="store_true", help="bake a tileable material (the preset's "
                    "[tile]: size, aspect, resolution, triangles) instead of an asset; no INPUT")
+    b.add_argument("--report", action="store_true",
+                   help="also write DIR/<asset>_report.html (preview, maps, statistics)")
     b.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     b.add_argument("--quiet", action="store_true", help="no progress lines")
     b.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -258,6 +272,15 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("manifest", help="batch manifest (TOML)")
     m.add_argument("--jobs", type=int, default=1, help="parallel jobs (processes)")
     m.add_argument("--out", help="output tree (default: the manifest's `out`)")
+    m.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run the jobs on this Dask scheduler's workers (crackbake[dask])")
+    m.add_argument("--cluster", metavar="local:N",
+                   help="start a Dask LocalCluster of N worker processes (crackbake[dask])")
+    m.add_argument("--shared-fs", action="store_true",
+                   help="workers write the asset folders themselves (they see --out at the "
+                   "same path); default: they send the files back")
+    m.add_argument("--no-report", action="store_true",
+                   help="no previews or thumbnails for batch_report.html")
     m.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     m.add_argument("--quiet", action="store_true")
     m.add_argument("--debug", action="store_true", help="show tracebacks")

@@ -171,3 +171,40 @@ def report_page(doc: dict, *, title: str) -> str:
                  f"{escape(json.dumps(summary, sort_keys=True), quote=False)}</script>")
     parts.append("</body></html>\n")
     return "".join(parts)
+
+
+def write_bake_report(baked, written, out_dir, *, seconds: float):
+    """``crackbake bake --report``: the same page for one asset, ``<out>/<asset>_report.html``
+    with its images in ``<out>/<asset>_report_files/``; returns the page's path."""
+    import tempfile
+    from pathlib import Path
+
+    from baker.formats.atomic import write_bytes, write_text
+
+    from .api import tool_version
+    from .batch_job import crack_stats, report_images, where
+
+    out_dir = Path(out_dir)
+    name = baked.name
+    folder = out_dir / f"{name}_report_files"
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="crackbake-report-") as tmp:
+        images = report_images(baked, written.package, next(iter(written.assets.values()), None),
+                               Path(tmp))
+    for k, data in images.items():
+        write_bytes(folder / f"{k}.png", data)
+    res = baked.result
+    stats = crack_stats(res)
+    row = {"asset": name, "preset": baked.preset.name, "status": "baked", "error": None,
+           "seed": baked.seed, "input": None,
+           "dest": written.folder.relative_to(out_dir.resolve()).as_posix()
+           if written.folder.is_relative_to(out_dir.resolve()) else str(written.folder),
+           "seconds": seconds, "stats": stats, "warnings": list(res.warnings),
+           "repairs": dict(res.repairs), "timings": {k: round(v, 4) for k, v in
+                                                     res.timings.items()},
+           "where": where(), "images": {k: f"{folder.name}/{k}.png" for k in images}}
+    doc = {"jobs": [row], "baked": 1, "skipped": 0, "failed": 0, "where": "local",
+           "tool_version": tool_version()}
+    page = out_dir / f"{name}_report.html"
+    write_text(page, report_page(doc, title=f"crackbake bake: {name} ({baked.preset.name})"))
+    return page
