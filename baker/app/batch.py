@@ -201,7 +201,8 @@ def _clean(out: Path, folders: set[str]) -> None:
         for child in d.iterdir():
             if child.name.startswith(".") and child.is_dir() and not child.is_symlink():
                 shutil.rmtree(child, ignore_errors=True)
-    for child in out.glob(f".{REPORT_NAME}.*.tmp"):
+    for child in [*out.glob(f".{REPORT_NAME}.*.tmp"), *out.glob(f".{HTML_NAME}.*.tmp"),
+                  *out.glob(f"{REPORT_FILES}/*/*/.*.tmp")]:
         try:
             child.unlink()
         except OSError:
@@ -372,10 +373,10 @@ def run_batch(manifest_path, *, jobs: int = 1, quiet: bool = True, out: str | No
         def finish(spec: JobSpec, r: dict) -> None:
             j = by_index[spec.index]
             if r["error"] is None:
-                try:
+                try:   # images first: a placed job (skipped by the next run) has its images
+                    r["images_written"] = _images(out_dir, j, r.get("images", {}))
                     _place(j, r, shared_fs)
                     r["outputs"] = _outputs(j.dest, r["record"]["manifest"], verify=False)
-                    r["images_written"] = _images(out_dir, j, r.get("images", {}))
                 except (OSError, ValueError) as e:
                     r["error"] = f"writing {j.dest}: {_one_line(e)}"
             r.pop("files", None)

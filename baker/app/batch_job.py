@@ -17,12 +17,13 @@ import hashlib
 import os
 import shutil
 import socket
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from baker.pipeline.scratch import make_scratch
 
 from .batch_inputs import InputBundle
 from .preset_schema import Preset
@@ -172,7 +173,7 @@ def run_job(spec: JobSpec) -> dict:
 
     t0 = time.perf_counter()
     started = time.time()
-    tmp = Path(tempfile.mkdtemp(prefix="crackbake-job-"))
+    tmp = make_scratch("crackbake-job-")   # swept by the next job if this worker is killed
     try:
         source = spec.input_path
         if spec.bundle is not None:

@@ -31,7 +31,6 @@ import dataclasses
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .meshcheck import checked_mesh
+from .scratch import scratch
 from .xatlas_child import _EXIT_NO_FIT, _EXIT_REPORTED, NO_CHART
 
 MAX_FACES = 200_000  #: above this, xatlas takes minutes: simplify first
@@ -261,7 +261,8 @@ def _run_child(pos, fcs, resolution, pad, chart, timeout, timeout_s, lone=None
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])  # so the child finds this package
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    with tempfile.TemporaryDirectory(prefix="crackbake-unwrap-") as tmp:
+    with scratch("crackbake-unwrap-") as tmp_path:   # swept if this process is killed
+        tmp = str(tmp_path)
         src, dst = os.path.join(tmp, "in.npz"), os.path.join(tmp, "out.npz")
         np.savez(src, positions=pos, faces=fcs, resolution=resolution, padding=pad,
                  lone=np.zeros(fcs.shape[0], bool) if lone is None else lone,

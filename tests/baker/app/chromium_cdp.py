@@ -119,7 +119,7 @@ def visit(chromium: str, page: Path, expression: str, screenshot: Path, *,
             "--hide-scrollbars", "about:blank"]
     # close_fds=False: dup2 in the child leaves 3 and 4 inheritable (every other fd Python
     # opened is close-on-exec), so Chromium gets exactly its two pipe ends
-    proc = subprocess.Popen(args, preexec_fn=wire, close_fds=False,
+    proc = subprocess.Popen(args, preexec_fn=wire, close_fds=False,  # noqa: PLW1509
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(to_chrome_r)
     os.close(from_chrome_w)

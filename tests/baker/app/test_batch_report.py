@@ -39,7 +39,7 @@ def chromium() -> str:
 
 
 def no_network(html: str) -> None:
-    assert not re.search(r"""(src|href)\s*=\s*["']?\s*(https?:|//)""", html, re.I)
+    assert not re.search(r"""(src|href)\s*=\s*["']?\s*(https?:|//)""", html, re.IGNORECASE)
     assert "<link" not in html and "@import" not in html
 
 
