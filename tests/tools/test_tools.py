@@ -32,7 +32,7 @@ def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
         "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_large.py",
         "bench_raster.py", "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
-        "gallery.py", "make_preset_images.py", "tile_seams.py"}, \
+        "gallery.py", "make_preset_images.py", "tile_seams.py", "bench_batch.py"}, \
         "a new tool needs a smoke test here"
 
 
@@ -54,6 +54,12 @@ def test_bench_bake_quick():
     assert float(f["total_s"]) >= float(f["bake_s"]) and int(f["crack_events"]) > 0
     assert float(f["tile_total_s"]) >= float(f["tile_bake_s"]) > 0
     assert int(f["tile_crack_events"]) > 0
+
+
+def test_bench_batch_quick():
+    f = figures(run("bench_batch.py", "--quick", "--repeat", "1"))
+    assert int(f["jobs"]) == 2 and float(f["batch_1_worker_s"]) > 0
+    assert float(f["batch_2_workers_s"]) > 0 and float(f["batch_2_over_1"]) > 0
 
 
 def test_bench_raster_quick():
