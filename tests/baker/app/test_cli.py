@@ -152,3 +152,28 @@ def test_batch_and_preview_commands(tmp_path, capsys):
     assert main(["batch", str(bad), "--quiet"]) == 2
     assert capsys.readouterr().err == (f"crackbake: {bad}: oops: expected one of the keys out, "
                                        "formats, profile, seed, asset, got 'oops'\n")
+
+
+def test_batch_cluster_options_are_checked(tmp_path, capsys, monkeypatch):
+    """--cluster must be local:N, --scheduler and --cluster exclude each other, and an
+    unreachable scheduler is one line naming it (exit 2), nothing written."""
+    import socket
+
+    from baker.app import batch_exec
+
+    m = tmp_path / "b.toml"
+    m.write_text('out = "o"\n[[asset]]\npresets = ["mud"]\nset = ["bake.resolution=32"]\n')
+    for args, msg in ((["--cluster", "remote:3"], "--cluster: expected local:N"),
+                      (["--cluster", "local:0"], "--cluster: expected local:N"),
+                      (["--cluster", "local:1", "--scheduler", "tcp://127.0.0.1:1"],
+                       "not both")):
+        assert main(["batch", str(m), "--quiet", *args]) == 2
+        assert msg in capsys.readouterr().err
+    with socket.socket() as s:          # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setattr(batch_exec, "CONNECT_TIMEOUT", 2)
+    assert main(["batch", str(m), "--quiet", "--scheduler", f"tcp://127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answered" in err
+    assert len(err.splitlines()) == 1 and not (tmp_path / "o" / "mud").exists()
