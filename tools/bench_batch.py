@@ -46,7 +46,8 @@ def _warm() -> None:
     import baker.pipeline.bake  # noqa: F401
 
 
-def timed(n_workers: int, man: Path, folder: Path, repeat: int) -> tuple[float, int]:
+def timed(n_workers: int, man: Path, folder: Path, repeat: int, warm: bool
+          ) -> tuple[float, int]:
     from distributed import Client, LocalCluster
 
     os.environ.update(WORKER_ENV)
@@ -55,8 +56,9 @@ def timed(n_workers: int, man: Path, folder: Path, repeat: int) -> tuple[float, 
                       dashboard_address=None, env=dict(WORKER_ENV)) as cluster, \
             Client(cluster) as client:
         client.run(_warm)
-        run_batch(man, scheduler=cluster.scheduler_address, out=str(folder / "warm"),
-                  report=False)   # every worker loads numba's caches and makes its context
+        if warm:   # every worker loads numba's caches and makes its context
+            run_batch(man, scheduler=cluster.scheduler_address, out=str(folder / "warm"),
+                      report=False)
         for r in range(repeat):
             t = time.perf_counter()
             rep = run_batch(man, scheduler=cluster.scheduler_address,
@@ -71,14 +73,14 @@ def timed(n_workers: int, man: Path, folder: Path, repeat: int) -> tuple[float, 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="2 tiny jobs (smoke test)")
+    ap.add_argument("--quick", action="store_true", help="2 tiny jobs, no warm-up run (smoke test)")
     ap.add_argument("--repeat", type=int, default=2)
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="crackbake-bench-batch-") as tmp:
         folder = Path(tmp)
         man = manifest(folder, a.quick)
-        one, jobs = timed(1, man, folder, a.repeat)
-        two, _ = timed(2, man, folder, a.repeat)
+        one, jobs = timed(1, man, folder, a.repeat, not a.quick)
+        two, _ = timed(2, man, folder, a.repeat, not a.quick)
     print(f"jobs: {jobs}")
     print(f"batch_1_worker_s: {one:.2f}")
     print(f"batch_2_workers_s: {two:.2f}")
