@@ -29,7 +29,7 @@ from baker.pipeline.load import InputError
 
 from .batch_exec import Where, run_jobs
 from .batch_inputs import input_bundle
-from .batch_job import JobSpec
+from .batch_job import JobSpec, preset_files
 from .batch_manifest import BatchManifest, ManifestError, read_manifest
 from .preset_schema import Preset, PresetError
 from .report_html import IMAGE_NAMES, report_page
@@ -239,7 +239,8 @@ def _spec(job: Job, bundles: dict, *, shared_fs: bool, report: bool) -> JobSpec:
         bundle = bundles[job.entry]
     return JobSpec(job.index, job.asset, job.preset, job.formats, job.profile, job.seed,
                    bundle, str(job.input) if job.input is not None else None,
-                   str(job.dest), shared_fs=shared_fs, report=report)
+                   str(job.dest), shared_fs=shared_fs, report=report,
+                   preset_files=preset_files(job.preset))
 
 
 def _place(job: Job, r: dict, shared_fs: bool) -> None:

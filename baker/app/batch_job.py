@@ -55,6 +55,43 @@ class JobSpec:
     dest: str
     shared_fs: bool = False
     report: bool = True
+    preset_files: tuple[tuple[int, str, bytes], ...] = ()
+
+
+def preset_files(preset: Preset) -> tuple[tuple[int, str, bytes], ...]:
+    """The images the preset's ``image`` stress fields read, by content: (field index,
+    file name, bytes), resolved as :meth:`FieldSpec.build` resolves them; an image the
+    client cannot read is left out (the worker then reports it in the field's words)."""
+    base = Path(preset.source).parent if preset.source else None
+    out = []
+    for i, f in enumerate(preset.fields):
+        if f.type != "image":
+            continue
+        p = Path(dict(f.params)["image"])
+        if base is not None and not p.is_absolute():
+            p = base / p
+        try:
+            out.append((i, p.name, p.read_bytes()))
+        except OSError:
+            continue
+    return tuple(out)
+
+
+def _preset_here(spec: JobSpec, folder: Path) -> Preset:
+    """The spec's preset with its shipped images written under ``folder`` and the fields
+    pointing at them (absolute paths, so the preset's own folder no longer matters)."""
+    if not spec.preset_files:
+        return spec.preset
+    import dataclasses
+
+    fields = list(spec.preset.fields)
+    for i, name, data in spec.preset_files:
+        p = folder / f"field{i}" / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(data)
+        fields[i] = dataclasses.replace(fields[i], params=tuple(
+            (k, str(p) if k == "image" else v) for k, v in fields[i].params))
+    return dataclasses.replace(spec.preset, fields=tuple(fields))
 
 
 def where() -> dict:
@@ -178,7 +215,8 @@ def run_job(spec: JobSpec) -> dict:
         source = spec.input_path
         if spec.bundle is not None:
             source = spec.bundle.materialize(tmp / "input")
-        baked = bake_asset(source, spec.preset, seed=spec.seed, name=spec.asset)
+        preset = _preset_here(spec, tmp / "preset")
+        baked = bake_asset(source, preset, seed=spec.seed, name=spec.asset)
         t = time.perf_counter()
         dest = Path(spec.dest) if spec.shared_fs else tmp / "out" / spec.asset
         written = write_asset(baked, dest, formats=spec.formats, profile=spec.profile)

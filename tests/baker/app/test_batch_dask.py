@@ -284,3 +284,31 @@ def test_ctrl_c_cancels_and_the_next_run_resumes(local, workers, tmp_path):
     assert "cancelled" in {e["status"] for e in doc["jobs"]} and not hidden_dirs(out)
     rep = run_batch(d / "fast.toml", scheduler=workers.address, out=str(out))
     assert rep.failed == 0 and rep.baked + rep.skipped == 3 and snapshot(out) == fast
+
+
+def test_preset_images_travel_by_content(tmp_path):
+    """A preset .toml of one's own whose image fields name PNGs beside it: the job carries
+    the images, so it bakes the same bytes after the preset's folder is gone."""
+    from baker.app.batch import _spec
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    presets = Path(__file__).resolve().parents[3] / "presets"
+    for f in ("image-stress.toml", "image-stress.png", "image-stress-region.png"):
+        (mine / f).write_bytes((presets / f).read_bytes())
+    (tmp_path / "b.toml").write_text(f'out = "out"\n[[asset]]\npresets = ["mine/image-stress.toml"]\n'
+                                     f'set = {TINY}\n')
+    assert run_batch(tmp_path / "b.toml").baked == 1
+    (job,) = plan(read_manifest(tmp_path / "b.toml"), tmp_path / "out")
+    spec = _spec(job, {}, shared_fs=False, report=False)
+    assert [name for _, name, _ in spec.preset_files] == ["image-stress.png",
+                                                        "image-stress-region.png"]
+    (mine).rename(tmp_path / "gone")
+    r = run_job(spec)
+    assert r["error"] is None
+    ref = snapshot(tmp_path / "out" / "image-stress" / "image-stress")
+    ref.pop(".crackbake-job.json")                       # the client writes that one
+    assert {p: h for p, _, h in r["files"] if p in ref} == ref and len(ref) > 5
+    # without the images the same job fails, naming the missing file
+    r = run_job(replace(spec, preset_files=()))
+    assert r["error"] is not None and "image-stress.png" in r["error"]
