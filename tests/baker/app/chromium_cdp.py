@@ -109,8 +109,13 @@ def visit(chromium: str, page: Path, expression: str, screenshot: Path, *,
     from_chrome_r, from_chrome_w = os.pipe()
 
     def wire():   # in the child: fd 3 = commands in, fd 4 = answers out
-        os.dup2(to_chrome_r, 3)
-        os.dup2(from_chrome_w, 4)
+        # copies first, so neither dup2 can overwrite the other end (the pipes may be fds
+        # 3…6 themselves); dup2 onto the same fd keeps close-on-exec: clear it explicitly
+        a, b = os.dup(to_chrome_r), os.dup(from_chrome_w)
+        os.dup2(a, 3)
+        os.dup2(b, 4)
+        os.set_inheritable(3, True)
+        os.set_inheritable(4, True)
 
     profile = tempfile.mkdtemp(prefix="crackbake-chromium-")
     args = [chromium, "--headless=new", "--no-sandbox", "--disable-gpu",
