@@ -2,8 +2,9 @@
 128², 4,000 simulated triangles) on 1 and on 2 single-threaded worker processes
 (NUMBA_NUM_THREADS=1), through ``run_batch(scheduler=…)`` — the ``--scheduler`` code
 path.  The clusters are started before the clock and warmed (imports, numba caches), so
-the figures are the jobs' wall time (one untimed run first).  Best of ``--repeat`` runs; the 1-minute load
-average is printed because the machine may be shared.
+the figures are the jobs' wall time (one untimed run first).  Best of ``--repeat`` runs,
+alternating 1 and 2 workers; the 1-minute load average is printed because the machine
+may be shared.
 
     python tools/bench_batch.py [--quick] [--repeat N]
 
@@ -13,6 +14,7 @@ Prints one ``name: value`` line per figure.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 import tempfile
@@ -46,28 +48,43 @@ def _warm() -> None:
     import baker.pipeline.bake  # noqa: F401
 
 
-def timed(n_workers: int, man: Path, folder: Path, repeat: int, warm: bool
-          ) -> tuple[float, int]:
+def _cluster(n_workers: int):
     from distributed import Client, LocalCluster
 
     os.environ.update(WORKER_ENV)
-    best, jobs = float("inf"), 0
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, env=dict(WORKER_ENV)) as cluster, \
-            Client(cluster) as client:
-        client.run(_warm)
-        if warm:   # every worker loads numba's caches and makes its context
-            run_batch(man, scheduler=cluster.scheduler_address, out=str(folder / "warm"),
-                      report=False)
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, env=dict(WORKER_ENV),
+                           silence_logs=logging.ERROR)
+    client = Client(cluster)
+    client.run(_warm)
+    return cluster, client
+
+
+def timed(man: Path, folder: Path, repeat: int, warm: bool) -> tuple[dict[int, float], int]:
+    """Best wall time of the batch on 1 and on 2 workers; the two clusters stay up side by
+    side (an idle one costs nothing) and the runs alternate 1, 2, 1, 2, … so that a change
+    in the machine's load falls on both."""
+    clusters = {n: _cluster(n) for n in (1, 2)}
+    best, jobs = {1: float("inf"), 2: float("inf")}, 0
+    try:
+        for n, (cluster, _) in clusters.items():
+            if warm:   # every worker loads numba's caches and makes its context
+                run_batch(man, scheduler=cluster.scheduler_address,
+                          out=str(folder / f"warm-{n}"), report=False)
         for r in range(repeat):
-            t = time.perf_counter()
-            rep = run_batch(man, scheduler=cluster.scheduler_address,
-                            out=str(folder / f"out-{n_workers}-{r}"))
-            best = min(best, time.perf_counter() - t)
-            if rep.failed:
-                raise SystemExit(f"bench: {rep.failed} jobs failed: "
-                                 f"{[e['error'] for e in rep.entries if e['error']]}")
-            jobs = rep.baked
+            for n, (cluster, _) in clusters.items():
+                t = time.perf_counter()
+                rep = run_batch(man, scheduler=cluster.scheduler_address,
+                                out=str(folder / f"out-{n}-{r}"))
+                best[n] = min(best[n], time.perf_counter() - t)
+                if rep.failed:
+                    raise SystemExit(f"bench: {rep.failed} jobs failed: "
+                                     f"{[e['error'] for e in rep.entries if e['error']]}")
+                jobs = rep.baked
+    finally:
+        for cluster, client in clusters.values():
+            client.close()
+            cluster.close()
     return best, jobs
 
 
@@ -79,8 +96,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="crackbake-bench-batch-") as tmp:
         folder = Path(tmp)
         man = manifest(folder, a.quick)
-        one, jobs = timed(1, man, folder, a.repeat, not a.quick)
-        two, _ = timed(2, man, folder, a.repeat, not a.quick)
+        best, jobs = timed(man, folder, a.repeat, not a.quick)
+        one, two = best[1], best[2]
     print(f"jobs: {jobs}")
     print(f"batch_1_worker_s: {one:.2f}")
     print(f"batch_2_workers_s: {two:.2f}")

@@ -3,14 +3,22 @@ independent, resumable :class:`Job` writing ``<out>/<preset>/<asset>/`` — the 
 ``crackbake bake`` writes — through the Python API (:func:`.api.bake_asset`,
 :func:`.api.write_asset`).
 
-Each job bakes into a hidden temporary folder beside its destination and renames it into
-place; then it writes ``<dest>/.crackbake-job.json`` with the hash of its inputs (input
-bytes or "builtin", the fully resolved preset, formats, profile, seed, asset name, tool
-version).  A re-run skips a job whose destination holds that hash and whose asset
-manifest's files all exist with their recorded SHA-256; it removes hidden folders left
-by a killed run.  A failing job (unreadable input, bad preset, any exception) is recorded
-with its one-line error and the others go on.  ``<out>/batch_report.json`` lists every
-job in manifest order × preset order.
+This module is the client: it plans the jobs, skips the finished ones, sends the rest as
+:class:`~.batch_job.JobSpec` s (everything by value: the input and the files it names,
+:mod:`.batch_inputs`) to wherever they run (:mod:`.batch_exec`: this process, local
+processes or a Dask cluster — one code path), and places what comes back: the asset
+folder's files (bytes checked against the worker's SHA-256) are written into a hidden
+temporary folder beside the destination, with ``.crackbake-job.json`` (the hash of the
+input bundle, the fully resolved preset, formats, profile, seed, asset name and tool
+version, and the crack statistics), and renamed into place (with ``shared_fs`` the
+worker writes the folder itself and this writes the job file).  A re-run skips a job
+whose destination holds that hash and whose asset manifest's files all exist with their
+recorded SHA-256; it removes hidden folders and temporary files left by a killed run.  A
+failing job (unreadable input, bad preset, any exception, a worker that died twice) is
+recorded with its one-line error and the others go on.  ``<out>/batch_report.json``
+lists every job in manifest order × preset order, with where and how long it ran;
+``<out>/batch_report.html`` (:mod:`.report_html`) shows it, with the images of
+``<out>/batch_report_files/<preset>/<asset>/``.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ already in place, so the next run resumes.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -49,7 +50,9 @@ class Where:
             return "dask"
         if self.local is not None:
             return "local-cluster"
-        return "serial" if self.jobs == 1 else "pool"
+        if self.jobs == 1:
+            return "serial"
+        return "local-cluster" if _have_dask() else "pool"
 
 
 def parse_cluster(text: str) -> int:
@@ -127,7 +130,8 @@ def _client(where: Where, log):
     os.environ.update(WORKER_ENV)   # inherited by the spawned workers, before numba starts
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         cluster = LocalCluster(n_workers=where.local, threads_per_worker=1, processes=True,
-                               dashboard_address=None, env=dict(WORKER_ENV))
+                               dashboard_address=None, env=dict(WORKER_ENV),
+                               silence_logs=logging.ERROR)
     log(f"local cluster: {where.local} worker processes")
     return Client(cluster), cluster
 
