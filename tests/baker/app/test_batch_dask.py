@@ -214,6 +214,15 @@ def _processing(cluster, name: str) -> list[str]:
     return list(cluster.client.processing().get(addr, [])) if addr else []
 
 
+def _busy(cluster) -> tuple[str, list[str]] | None:
+    """(name, task keys) of a worker that is running a job, else None."""
+    for name in list(cluster.workers):
+        keys = _processing(cluster, name)
+        if keys:
+            return name, keys
+    return None
+
+
 def test_worker_killed_mid_job_loses_nothing(local, workers, tmp_path):
     d, _, slow = local
     workers.start("w0")
@@ -223,15 +232,15 @@ def test_worker_killed_mid_job_loses_nothing(local, workers, tmp_path):
     t = threading.Thread(target=lambda: box.update(rep=run_batch(
         d / "slow.toml", scheduler=workers.address, out=str(out))), daemon=True)
     t.start()
-    keys = wait_for(lambda: _processing(workers, "w0"), "a job on w0", every=0.02)
+    victim, keys = wait_for(lambda: _busy(workers), "a job on a worker", every=0.02)
     time.sleep(0.5)                                    # in the middle of it
-    workers.kill("w0")
+    workers.kill(victim)
     t.join(timeout=WAIT * 2)
     assert not t.is_alive(), "the batch did not finish after the kill"
     rep = box["rep"]
     assert (rep.baked, rep.failed) == (3, 0)
     index = int(str(keys[0]).split("-")[2])
-    survivor = workers.names()["w1"]
+    (survivor,) = workers.names().values()
     assert rep.entries[index]["where"]["worker"] == survivor   # re-ran on the other worker
     assert snapshot(out) == slow and not hidden_dirs(out)
     for e in rep.entries:
@@ -249,10 +258,11 @@ def test_job_whose_workers_die_twice_fails_then_resumes(local, workers, tmp_path
     t = threading.Thread(target=lambda: box.update(rep=run_batch(
         d / "one.toml", scheduler=workers.address, out=str(out))), daemon=True)
     t.start()
-    for name in ("w0", "w1"):
-        wait_for(lambda n=name: _processing(workers, n), f"the job on {name}", every=0.02)
+    for _ in range(2):          # wherever the job runs, its worker dies — twice
+        victim, _keys = wait_for(lambda: _busy(workers), "the job on a worker", every=0.02)
         time.sleep(0.3)
-        workers.kill(name)
+        workers.kill(victim)
+        workers.workers.pop(victim)
     t.join(timeout=WAIT)
     assert not t.is_alive()
     rep = box["rep"]
