@@ -306,8 +306,8 @@ def test_preset_images_travel_by_content(tmp_path):
     presets = Path(__file__).resolve().parents[3] / "presets"
     for f in ("image-stress.toml", "image-stress.png", "image-stress-region.png"):
         (mine / f).write_bytes((presets / f).read_bytes())
-    (tmp_path / "b.toml").write_text(f'out = "out"\n[[asset]]\npresets = ["mine/image-stress.toml"]\n'
-                                     f'set = {TINY}\n')
+    (tmp_path / "b.toml").write_text('out = "out"\n[[asset]]\n'
+                                     f'presets = ["mine/image-stress.toml"]\nset = {TINY}\n')
     assert run_batch(tmp_path / "b.toml").baked == 1
     (job,) = plan(read_manifest(tmp_path / "b.toml"), tmp_path / "out")
     spec = _spec(job, {}, shared_fs=False, report=False)
