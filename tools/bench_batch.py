@@ -60,12 +60,14 @@ def _cluster(n_workers: int):
     return cluster, client
 
 
-def timed(man: Path, folder: Path, repeat: int, warm: bool) -> tuple[dict[int, float], int]:
+def timed(man: Path, folder: Path, repeat: int, warm: bool
+          ) -> tuple[dict[int, float], dict[int, float], int]:
     """Best wall time of the batch on 1 and on 2 workers; the two clusters stay up side by
     side (an idle one costs nothing) and the runs alternate 1, 2, 1, 2, … so that a change
     in the machine's load falls on both."""
     clusters = {n: _cluster(n) for n in (1, 2)}
     best, jobs = {1: float("inf"), 2: float("inf")}, 0
+    busy = {1: 0.0, 2: 0.0}
     try:
         for n, (cluster, _) in clusters.items():
             if warm:   # every worker loads numba's caches and makes its context
@@ -76,7 +78,10 @@ def timed(man: Path, folder: Path, repeat: int, warm: bool) -> tuple[dict[int, f
                 t = time.perf_counter()
                 rep = run_batch(man, scheduler=cluster.scheduler_address,
                                 out=str(folder / f"out-{n}-{r}"))
-                best[n] = min(best[n], time.perf_counter() - t)
+                wall = time.perf_counter() - t
+                if wall < best[n]:
+                    best[n] = wall
+                    busy[n] = sum(e["seconds"] for e in rep.entries)
                 if rep.failed:
                     raise SystemExit(f"bench: {rep.failed} jobs failed: "
                                      f"{[e['error'] for e in rep.entries if e['error']]}")
@@ -85,7 +90,7 @@ def timed(man: Path, folder: Path, repeat: int, warm: bool) -> tuple[dict[int, f
         for cluster, client in clusters.values():
             client.close()
             cluster.close()
-    return best, jobs
+    return best, busy, jobs
 
 
 def main(argv=None) -> int:
@@ -96,12 +101,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="crackbake-bench-batch-") as tmp:
         folder = Path(tmp)
         man = manifest(folder, a.quick)
-        best, jobs = timed(man, folder, a.repeat, not a.quick)
+        best, busy, jobs = timed(man, folder, a.repeat, not a.quick)
         one, two = best[1], best[2]
     print(f"jobs: {jobs}")
     print(f"batch_1_worker_s: {one:.2f}")
     print(f"batch_2_workers_s: {two:.2f}")
     print(f"batch_2_over_1: {two / one:.3f}")
+    # the jobs' own seconds summed over the best run: ≈ workers × wall when every worker
+    # was busy all along (then slower jobs on 2 workers mean the cores were shared)
+    print(f"batch_1_worker_job_s_sum: {busy[1]:.2f}")
+    print(f"batch_2_workers_job_s_sum: {busy[2]:.2f}")
     print(f"loadavg_1min: {os.getloadavg()[0]:.2f}")
     print(f"cpu_count: {os.cpu_count()}")
     return 0
