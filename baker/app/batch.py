@@ -248,7 +248,7 @@ def _spec(job: Job, bundles: dict, *, shared_fs: bool, report: bool) -> JobSpec:
     return JobSpec(job.index, job.asset, job.preset, job.formats, job.profile, job.seed,
                    bundle, str(job.input) if job.input is not None else None,
                    str(job.dest), shared_fs=shared_fs, report=report,
-                   preset_files=preset_files(job.preset))
+                   preset_files=preset_files(job.preset), tile=job.tile)
 
 
 def _place(job: Job, r: dict, shared_fs: bool) -> None:

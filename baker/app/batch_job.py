@@ -56,6 +56,7 @@ class JobSpec:
     shared_fs: bool = False
     report: bool = True
     preset_files: tuple[tuple[int, str, bytes], ...] = ()
+    tile: bool = False
 
 
 def preset_files(preset: Preset) -> tuple[tuple[int, str, bytes], ...]:
@@ -131,22 +132,26 @@ def crack_stats(result) -> dict:
     from sim import network as nw
     from sim import post
 
+    from sim.periodic import min_image
+
     res = result.sim
+    period = getattr(res, "period", None)   # a tile: minimum-image differences
     roots = np.asarray(res.crack_roots, np.int64).reshape(-1, 2)
     pts, edges = nw.crack_graph(res)
-    _, lengths = nw.segments(pts, edges)
+    _, lengths = nw.segments(pts, edges, period)
     _, n_cells = post.cells(res, return_count=True)
     share, n_junctions = None, 0
     if edges.shape[0]:
         P, F = np.asarray(res.positions, np.float64), np.asarray(res.faces, np.int64)
-        fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+        e = min_image(P[F[:, [1, 2, 0]]] - P[F], period)       # (M, 3, 3) edge vectors
+        fn = np.cross(e[:, 0], -e[:, 2])
         vn = np.zeros_like(P)
         for k in range(3):
             np.add.at(vn, F[:, k], fn)
         vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
-        e = P[F[:, [1, 2, 0]]] - P[F]
         h = float(np.linalg.norm(e, axis=2).mean())
-        angles = nw.junction_angles(pts, edges, 2.0 * h, normals=vn[np.unique(roots)])
+        angles = nw.junction_angles(pts, edges, 2.0 * h, normals=vn[np.unique(roots)],
+                                    period=period)
         n_junctions = int(angles.shape[0])
         if n_junctions:
             share = round(nw.t_junction_share(angles), 4)
@@ -216,7 +221,7 @@ def run_job(spec: JobSpec) -> dict:
         if spec.bundle is not None:
             source = spec.bundle.materialize(tmp / "input")
         preset = _preset_here(spec, tmp / "preset")
-        baked = bake_asset(source, preset, seed=spec.seed, name=spec.asset)
+        baked = bake_asset(source, preset, seed=spec.seed, name=spec.asset, tile=spec.tile)
         t = time.perf_counter()
         dest = Path(spec.dest) if spec.shared_fs else tmp / "out" / spec.asset
         written = write_asset(baked, dest, formats=spec.formats, profile=spec.profile)
