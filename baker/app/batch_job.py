@@ -199,11 +199,11 @@ def report_images(baked, pkg, asset_file: Path | None, tmp: Path) -> dict[str, b
 
 
 def _record(baked, written, stats: dict) -> dict:
-    res = baked.result
+    from .api import input_record
+
     return {"manifest": written.manifest.name, "crack_events": stats["events"],
             "crack_edges": stats["crack_edges"], "stats": stats,
-            "warnings": list(res.warnings),
-            "repairs": {k: int(v) for k, v in sorted(res.repairs.items())}}
+            **input_record(baked.result)}     # repairs, warnings, meters_per_unit
 
 
 def run_job(spec: JobSpec) -> dict:
