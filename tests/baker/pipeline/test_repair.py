@@ -91,7 +91,10 @@ def test_broken_meshes_are_repaired_and_reported(case):
     vol = signed_volume(sp / broken["scale"], sf[body])
     assert vol == pytest.approx(signed_volume(SPHERE_POS, SPHERE_FACES), rel=1e-6)
     if broken["flipped"] and not broken["fans"]:
-        assert r["flipped_faces"] >= min(broken["flipped"], 80 - broken["flipped"])
+        # a duplicate in the other winding may be the copy kept, so each one can take a
+        # flipped face out of the count (found by hypothesis: 39 flipped, 1 duplicate → 38)
+        least = min(broken["flipped"], 80 - broken["flipped"]) - broken["dup"]
+        assert r["flipped_faces"] >= least
 
 
 @settings(max_examples=6, deadline=None)
