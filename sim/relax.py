@@ -75,7 +75,8 @@ def nodal_forces(faces, W, stress, n_vertices, out):
 
 
 @nb.njit(cache=True, fastmath=True)
-def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None):
+def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None,
+                anchor=0.0):
     """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
 
     Parameters
@@ -93,6 +94,10 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
         before it moves the node (``g_n ← P_n g_n``): identity for a free node, the
         tangent-plane projector for a layer bonded to its substrate (see
         :class:`sim.constraints.Projectors`).  None: every node free (the paper).
+    anchor : float ≥ 0 — the substrate's shear stiffness k of a bonded layer: each node is
+        pulled back towards where it was bonded, ``g_n ← P_n (g_n − k u_n)`` with ``u_n``
+        the accumulated displacement ``disp`` (required when k > 0).  0: no substrate
+        (the paper).  See :class:`sim.simulate.SimParams` ``bond_length``.
     """
     M = faces.shape[0]
     N = n_vertices
@@ -108,6 +113,11 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
             k += 1
     for _ in range(n_steps):
         nodal_forces(faces, W, stress, N, g)
+        if anchor > 0.0:
+            for n in range(N):
+                g[n, 0] -= anchor * disp[n, 0]
+                g[n, 1] -= anchor * disp[n, 1]
+                g[n, 2] -= anchor * disp[n, 2]
         for k in range(nfix):
             g[fix_idx[k], 0] = 0.0
             g[fix_idx[k], 1] = 0.0

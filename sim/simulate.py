@@ -100,6 +100,12 @@ class SimParams:
     fixed_hold : ``"all"`` (the paper, §4.1: a fixed node does not move) or ``"along"``:
         a fixed node is held along the boundary only and moves freely across it — the
         base of a bonded glaze (a departure, see :mod:`sim.constraints`).
+    bond_length : the shear-lag length of a bonded layer (mesh units), or None (the
+        paper: no substrate).  The substrate pulls each node back towards where it was
+        bonded (:func:`sim.relax.relax_steps` ``anchor`` k = (h / bond_length)², h the mean
+        edge length), so the relief of a free edge or a crack reaches about this far
+        into the layer instead of spreading through all of it (a departure, see
+        :mod:`sim.constraints`).  Needs ``bonded``.
     """
 
     toughness: float = 0.95
@@ -121,6 +127,7 @@ class SimParams:
     bonded: bool = False
     open_boundary: str = "free"
     fixed_hold: str = "all"
+    bond_length: float | None = None
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -148,6 +155,8 @@ class SimParams:
         need(self.open_boundary in OPEN_BOUNDARIES, "open_boundary",
              f"one of {list(OPEN_BOUNDARIES)}")
         need(self.fixed_hold in FIXED_HOLDS, "fixed_hold", f"one of {list(FIXED_HOLDS)}")
+        need(self.bond_length is None or (self.bond_length > 0 and self.bonded),
+             "bond_length", "None, or > 0 mesh units with bonded = true")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -191,6 +200,7 @@ class Simulation:
         self._g = np.zeros((0, 3))
         self._blocked: set[int] = set()
         self._projectors = Projectors(False, False)
+        self._anchor = 0.0  # substrate shear stiffness k of the pass (SimParams.bond_length)
 
     # -- kernels on the live arrays
     def _zeroed(self) -> np.ndarray:
@@ -203,7 +213,9 @@ class Simulation:
 
     def _dt(self, safety: float) -> float:
         m = self.mesh
-        return relax.stable_dt(m.faces, m.W, self._zeroed(), m.n_vertices, safety)
+        dt = relax.stable_dt(m.faces, m.W, self._zeroed(), m.n_vertices, safety)
+        # the substrate adds k to every eigenvalue of P K P: λ_max + k ≤ 2 safety / (1.1 Δt)
+        return 1.0 / (1.0 / dt + 1.1 * self._anchor / (2.0 * safety)) if self._anchor else dt
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
         m = self.mesh
@@ -213,7 +225,7 @@ class Simulation:
             self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
         relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
                           n_steps, m.rate if with_rate else None, self._g, m.displacement,
-                          self._projectors.update(m))
+                          self._projectors.update(m), self._anchor)
         self.n_steps += n_steps
         self.time += n_steps * dt
 
@@ -252,6 +264,8 @@ class Simulation:
         m.update_geometry()
         self._projectors = Projectors(params.bonded, params.open_boundary == "symmetric",
                                       params.fixed_hold == "along")
+        self._anchor = 0.0 if params.bond_length is None else \
+            (m.mean_edge_length / params.bond_length) ** 2
         if reset_stress:
             m.stress[:] = 0.0
         m.rate[:] = 0.0
