@@ -100,12 +100,13 @@ class SimParams:
     fixed_hold : ``"all"`` (the paper, §4.1: a fixed node does not move) or ``"along"``:
         a fixed node is held along the boundary only and moves freely across it — the
         base of a bonded glaze (a departure, see :mod:`sim.constraints`).
-    bond_length : the shear-lag length of a bonded layer (mesh units), or None (the
-        paper: no substrate).  The substrate pulls each node back towards where it was
-        bonded (:func:`sim.relax.relax_steps` ``anchor`` k = (h / bond_length)², h the mean
-        edge length), so the relief of a free edge or a crack reaches about this far
-        into the layer instead of spreading through all of it (a departure, see
-        :mod:`sim.constraints`).  Needs ``bonded``.
+    bond_length : the shear-lag length of a bonded layer, in mean edge lengths h of the
+        mesh (like the relaxation times it keeps its size in triangles; with
+        ``reference_edge_length`` its world size), or None (the paper: no substrate).
+        The substrate pulls each node back towards where it was bonded
+        (:func:`sim.relax.relax_steps` ``anchor`` k = 1 / bond_length²), so the relief of a
+        free edge or a crack reaches about this far into the layer instead of spreading
+        through all of it (a departure, see :mod:`sim.constraints`).  Needs ``bonded``.
     """
 
     toughness: float = 0.95
@@ -156,7 +157,7 @@ class SimParams:
              f"one of {list(OPEN_BOUNDARIES)}")
         need(self.fixed_hold in FIXED_HOLDS, "fixed_hold", f"one of {list(FIXED_HOLDS)}")
         need(self.bond_length is None or (self.bond_length > 0 and self.bonded),
-             "bond_length", "None, or > 0 mesh units with bonded = true")
+             "bond_length", "None, or > 0 edge lengths with bonded = true")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -264,8 +265,6 @@ class Simulation:
         m.update_geometry()
         self._projectors = Projectors(params.bonded, params.open_boundary == "symmetric",
                                       params.fixed_hold == "along")
-        self._anchor = 0.0 if params.bond_length is None else \
-            (m.mean_edge_length / params.bond_length) ** 2
         if reset_stress:
             m.stress[:] = 0.0
         m.rate[:] = 0.0
@@ -286,11 +285,13 @@ class Simulation:
                 m.separation_scale[:] *= sc
         with_rate = bool(np.any(m.rate))
         scaled = bool(np.any(m.separation_scale != 1.0))
-        dt = self._dt0 = self._dt(params.dt_safety)
-        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
         ratio = 1.0
         if params.reference_edge_length is not None:
             ratio = params.reference_edge_length / m.mean_edge_length
+        self._anchor = 0.0 if params.bond_length is None else \
+            1.0 / (params.bond_length * ratio) ** 2
+        dt = self._dt0 = self._dt(params.dt_safety)
+        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
         t_event = params.relax_time_per_event * ratio
         t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
         self._steps_left = params.max_relax_steps

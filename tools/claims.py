@@ -14,6 +14,11 @@ simulation mesh S, the passes and the finishing — for seeds 1–3 (pooled) unl
 * ``mud_m2``, ``mud_m4``, ``mud_m6`` — orientation moments of the mud tile's cracks
   (uniform shrinkage, no finishing); ``mud_null_m4_median``/``_p90`` — the same cracks
   each rotated at random (200 draws); ``mud_m4_seeds_4_6``, ``_7_9`` — other seeds;
+  ``mud_m4_interior`` (with its null's p90, ``mud_null_m4_interior_p90``) — the segments
+  at least ``MUD_INTERIOR`` from the tile's edges, ``mud_m4_edge_band`` — those within
+  ``MUD_EDGE_BAND`` of them (the mirror edges: cracks meet them at right angles, a
+  boundary's physics, not the mesh's), ``mud_disk_m2``/``_m4``/``_m6`` — the same run on
+  a disk of the same edge length (a boundary that prefers no direction);
 * ``tortuosity_ratio`` — turning rate (rad per unit length) of α 0.5 (mud-jagged) over
   α 0.85 (mud), no finishing (Eq. 14, Figs. 11–12);
 * ``mud_closed_ends`` — share of the finished mud's crack ends on a crack or the
@@ -60,6 +65,8 @@ from sim import FIXED, FREE, network as nw  # noqa: E402
 from sim.post import cells  # noqa: E402
 
 SEEDS = (1, 2, 3)
+MUD_INTERIOR = 0.1  #: ≈ 9 simulation edges at the default tier, ⅔ of the crack spacing
+MUD_EDGE_BAND = 0.05
 TEAPOT = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "teapot.stl"
 
 
@@ -123,6 +130,20 @@ def mud(run: Runner) -> dict:
     null = nw.isotropic_moments(th, L, chain_groups(runs), draws=200)[4]
     out["mud_null_m4_median"] = float(np.median(null))
     out["mud_null_m4_p90"] = float(np.quantile(null, 0.9))
+    mid = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]])
+    to_edge = 0.5 * apply_overrides("mud", []).asset.size - np.abs(mid[:, :2]).max(axis=1)
+    inner, band = to_edge >= MUD_INTERIOR, to_edge < MUD_EDGE_BAND
+    out["mud_m4_interior"] = nw.orientation_moments(th[inner], L[inner])[4]
+    out["mud_null_m4_interior_p90"] = float(np.quantile(nw.isotropic_moments(
+        th[inner], L[inner], chain_groups(runs)[inner], draws=200)[4], 0.9))
+    out["mud_m4_edge_band"] = nw.orientation_moments(th[band], L[band])[4]
+    p = apply_overrides("mud", [])
+    disk_triangles = round(p.bake.sim_triangles * np.pi / 4)  # the same edge length
+    _, _, dd, Ld = graph(run.runs("mud", ["bake.finish=false", "asset.kind=log",
+                                          f"asset.radius={0.5 * p.asset.size}",
+                                          f"bake.sim_triangles={disk_triangles}"]))
+    for k, v in nw.orientation_moments(nw.planar_angles(dd), Ld).items():
+        out[f"mud_disk_m{k}"] = v
     if not run.quick:
         for seeds in ((4, 5, 6), (7, 8, 9)):
             _, _, d2, L2 = graph(run.runs("mud", ["bake.finish=false"], seeds))

@@ -114,3 +114,44 @@ def test_fixed_base_held_along_moves_only_across_it():
     assert not sim._zeroed().any()  # fixed nodes are held by their projectors instead
     sim.run(SimParams(max_events=0), [UniformShrinkage(1.0)])
     assert sim._zeroed()[base].all()  # the paper's fixed nodes (fixed_hold = "all")
+
+
+def _edge_profile(bond_length, time, h=0.03):
+    """σ_xx (world) of an uncracked bonded unit tile under tension 1 after ``time`` of
+    relaxation, its left edge free: (distances of 0.03-wide bins from it, means, the
+    mesh's mean edge length)."""
+    pos, faces = primitives.isotropic_plane(h, 1.0)
+    params = SimParams(toughness=1e9, bonded=True, bond_length=bond_length,
+                       relax_time_initial=time, max_events=0)
+    mesh = CrackMesh(pos, faces)
+    sim = Simulation(mesh, 1)
+    sim.run(params, [UniformShrinkage(1.0)])
+    r = sim.result()
+    sxx = np.einsum("fa,fab,fb->f", r.frames[:, 0], r.stress, r.frames[:, 0])
+    c = r.positions[r.faces].mean(axis=1)
+    x, mid = c[:, 0] + 0.5, np.abs(c[:, 1]) < 0.3
+    xs = np.arange(0.015, 0.5, 0.03)
+    return xs, np.array([sxx[mid & (np.abs(x - a) < 0.015)].mean() for a in xs]), \
+        mesh.mean_edge_length
+
+
+def test_bond_length_confines_an_edges_relief_to_the_shear_lag_length():
+    """Without a substrate a free edge's relief keeps spreading into the layer; with
+    ``bond_length`` ℓ (edge lengths) it settles to σ₀(1 − e^{−x/ℓ'}), ℓ' ≈ 0.86 ℓh, at any
+    time."""
+    xs, free, _ = _edge_profile(None, 300.0)
+    assert free[-1] < 0.6  # the middle of the tile has lost much of its stress
+    _, a, h = _edge_profile(4.0, 300.0)
+    _, b, _ = _edge_profile(4.0, 600.0)
+    ell = 4.0 * h
+    assert_allclose(a, b, atol=0.01)  # steady: time no longer spreads the relief
+    assert a[0] < 0.5 and a[-1] > 0.97
+    y = 1.0 - a / a[-3:].mean()
+    ok = (y > 0.05) & (y < 0.6)
+    fitted = -1.0 / np.polyfit(xs[ok], np.log(y[ok]), 1)[0]
+    assert 0.7 * ell < fitted < 1.0 * ell, fitted
+
+
+def test_bond_length_needs_a_bonded_layer():
+    with pytest.raises(ValueError, match="bond_length"):
+        SimParams(bond_length=4.0)

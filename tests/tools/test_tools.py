@@ -81,7 +81,8 @@ def test_bench_tiers_quick():
 
 def test_claims_quick():
     f = figures(run("claims.py", "--quick"))
-    for key in ("mud_m4", "mud_null_m4_p90", "tortuosity_ratio", "mud_closed_ends",
+    for key in ("mud_m4", "mud_null_m4_p90", "mud_m4_interior", "mud_disk_m4",
+                "tortuosity_ratio", "mud_closed_ends",
                 "wood_grain_within20", "glaze_base_perpendicular20", "glaze_axis_m2",
                 "curvature_bias_axis20", "image_stress_letters", "tube_m4"):
         assert 0 <= float(f[key]) < 100, key
