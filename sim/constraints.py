@@ -33,14 +33,14 @@ of Eqs. 1–9 is unchanged, and since ``P K P ⪯ K`` the stable step is unchang
 * **Substrate shear lag** (``SimParams.bond_length`` ℓ, a bonded layer only) — not a
   projector but a restoring force in the same step (:func:`sim.relax.relax_steps`
   ``anchor``): ``g_n ← P_n (g_n − k u_n)``, ``u_n`` the node's accumulated displacement,
-  ``k = 1/ℓ²``, ℓ in mean edge lengths h.  Without it relaxation is a diffusion with nothing to stop it: a free
-  or slide-across edge (the glaze's foot) relieves the stress across it ever deeper into
-  the layer, ≈ h√t after time t, until the whole cup has lost its axial stress and
-  cracks only along the axis.  A film bonded to a substrate relieves the stress of an
-  edge or a crack only within a shear-lag length of it (a few film thicknesses; the
-  shear-lag model of film cracking, Xia & Hutchinson, J. Mech. Phys. Solids 48, 2000):
-  with k the steady relief is ``σ₀ e^{−x/ℓ'}``, ℓ' ≈ 0.86 ℓh on isotropic
-  meshes (measured, tests/sim/test_constraints.py), whatever the time.
+  ``k = 1/ℓ²``, ℓ in mean edge lengths h.  Without it relaxation is a diffusion with
+  nothing to stop it: a free or slide-across edge (the glaze's foot) relieves the stress
+  across it ever deeper into the layer, ≈ h√t after time t, until the whole cup has lost
+  its axial stress and cracks along the axis.  A film bonded to a substrate relieves the
+  stress of an edge or a crack only within a shear-lag length of it (a few film
+  thicknesses; the shear-lag model of film cracking, Xia & Hutchinson, J. Mech. Phys.
+  Solids 48, 2000): with k the steady relief is ``σ₀ e^{−x/ℓ'}``, ℓ' ≈ 0.86 ℓh on
+  isotropic meshes (measured, tests/sim/test_constraints.py), whatever the time.
 """
 
 from __future__ import annotations
