@@ -289,3 +289,30 @@ def test_curvature_bias_follows_the_minimum_curvature_direction_everywhere():
                 assert fifths.min() > 0.1 * L.sum()
         share[bias] = num / den
     assert share[True] >= 0.6 and share[False] < 0.4
+
+
+def test_shear_lag_keeps_the_foots_relief_near_the_base_of_a_bonded_cup():
+    """Issue 11, part 2: the glaze's foot (held along, free across) relieves the axial
+    stress.  Without a substrate the relief diffuses up the whole cup, so the longer a
+    glaze runs the more its cracks line up with the axis (the preset's m2 0.10 was that
+    axial excess); with the substrate's shear lag (``bond_length``, sim.constraints) it
+    stays within a few ℓ of the base and the body keeps its biaxial tension."""
+    pos, faces, base = _cup()
+    ratio = {}
+    for bond in (None, 4.0):
+        params = SimParams(bonded=True, fixed_hold="along", open_boundary="symmetric",
+                           bond_length=bond, toughness=1e9, relax_time_initial=300.0,
+                           max_events=0)
+        sim = Simulation(CrackMesh(pos, faces, fixed=base), 1)
+        sim.run(params, [UniformShrinkage(1.0)])
+        r = sim.result()
+        c = r.positions[r.faces].mean(axis=1)
+        hoop = np.column_stack([-c[:, 1], c[:, 0], np.zeros(len(c))])
+        hoop /= np.linalg.norm(hoop, axis=1, keepdims=True)
+        ez, eh = r.frames[:, 2], np.einsum("fi,fia->fa", hoop, r.frames)
+        szz = np.einsum("fa,fab,fb->f", ez, r.stress, ez)
+        shh = np.einsum("fa,fab,fb->f", eh, r.stress, eh)
+        body = (c[:, 2] > 0.4) & (c[:, 2] < 0.8)
+        ratio[bond] = szz[body].mean() / shh[body].mean()
+    assert ratio[None] < 0.8, ratio  # the relief reached the middle of the cup (0.68)
+    assert ratio[4.0] > 0.97, ratio  # (0.997)
