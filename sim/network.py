@@ -340,6 +340,22 @@ def angles_to_axis(points: np.ndarray, edges: np.ndarray, axis, center=(0.0, 0.0
     return planar_angles(d, a, radial)
 
 
+def angles_to_meridian(points: np.ndarray, edges: np.ndarray, axis, center=(0.0, 0.0, 0.0)
+                       ) -> np.ndarray:
+    """(E,) signed angle (radians) of each segment from the meridian through it on a
+    sphere about ``center`` (the surface normal taken radial from the centre; the
+    meridian is ``axis`` projected onto the tangent plane): 0 along a meridian, ±π/2
+    along a parallel.  :func:`angles_to_axis` on a sphere projects onto the tangent plane
+    of a cylinder instead, which stretches every direction towards the parallels by
+    1/cos(latitude): an isotropic pattern then shows ⟨cos 2θ⟩ = (c − 1)/(c + 1),
+    c = cos(latitude) (−0.07 at 30°, −0.22 at 50°)."""
+    a = np.asarray(axis, np.float64)
+    a = a / np.linalg.norm(a)
+    d, _ = segments(points, edges)
+    mid = 0.5 * (points[edges[:, 0]] + points[edges[:, 1]]) - np.asarray(center, np.float64)
+    return planar_angles(d, a, mid)
+
+
 def closed_end_share(edges: np.ndarray, n_points: int, on_boundary: np.ndarray) -> float:
     """Share of crack ends that end on another crack or on a boundary: of the points where
     a crack stops (degree 1, or any point on a boundary), those on a boundary — a crack

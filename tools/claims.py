@@ -42,7 +42,8 @@ simulation mesh S, the passes and the finishing — for seeds 1–3 (pooled) unl
 * ``tube_m2``/``_m4``/``_m6`` — orientation moments of the segments' angles to the axis
   for plain uniform shrinkage (1.8, above τ) of a bonded layer on the curvature-bias tube
   (rims symmetric, no bias), and ``sphere_m2``/``_m4``/``_m6`` the same to the meridians on
-  crackle glass's sphere (below 60° latitude, no finishing): no imprint of the mesh on a
+  crackle glass's sphere (below 60° latitude, no finishing; angles in the sphere's own
+  tangent plane, :func:`sim.network.angles_to_meridian`): no imprint of the mesh on a
   curved asset either.
 """
 
@@ -254,7 +255,7 @@ def curved(run: Runner) -> dict:
     pts, e, _, L = graph(run.runs("crackle-glass", ["bake.finish=false"]))
     mid = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]])
     low = np.abs(mid[:, 2]) < np.sin(np.radians(60)) * np.linalg.norm(mid, axis=1)
-    ang = nw.angles_to_axis(pts, e, (0, 0, 1))
+    ang = nw.angles_to_meridian(pts, e, (0, 0, 1))  # in the sphere's own tangent plane
     for k, v in nw.orientation_moments(ang[low], L[low]).items():
         out[f"sphere_m{k}"] = v
     return out

@@ -167,6 +167,41 @@ def test_angles_to_axis_on_a_cylinder():
     np.testing.assert_allclose(ang, [0, 90, 30], atol=1e-3)
 
 
+def _sphere_segments(n=20000, seed=3):
+    """Short segments in random tangent directions at random points of the unit sphere
+    below 60° latitude: an isotropic pattern, (points, edges, latitude)."""
+    rng = np.random.default_rng(seed)
+    p = rng.standard_normal((n, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    p = p[np.abs(p[:, 2]) < np.sin(np.radians(60))]
+    t = np.cross(p, rng.standard_normal(p.shape))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    pts = np.vstack([p - 1e-4 * t, p + 1e-4 * t])
+    k = p.shape[0]
+    return pts, np.column_stack([np.arange(k), k + np.arange(k)]), np.arcsin(np.abs(p[:, 2]))
+
+
+def test_angles_to_meridian_see_no_direction_in_an_isotropic_pattern_on_a_sphere():
+    """On a sphere the angle to the meridian of isotropic segments has m2 ≈ 0 at every
+    latitude; the cylinder-style angle to the axis stretches directions towards the
+    parallels: ⟨cos 2θ⟩ = (c − 1)/(c + 1), c = cos(latitude)."""
+    pts, edges, lat = _sphere_segments()
+    _, L = nw.segments(pts, edges)
+    mer = nw.angles_to_meridian(pts, edges, (0, 0, 1))
+    assert max(nw.orientation_moments(mer, L).values()) < 0.02
+    cyl = nw.angles_to_axis(pts, edges, (0, 0, 1))
+    high = lat > np.radians(40)
+    c = np.cos(lat[high])
+    np.testing.assert_allclose(np.mean(np.cos(2 * cyl[high])), np.mean((c - 1) / (c + 1)),
+                               atol=0.02)
+    # a meridian segment is at 0, a parallel one at 90°
+    q = lambda lt, lo: np.array([np.cos(lt) * np.cos(lo), np.cos(lt) * np.sin(lo),  # noqa: E731
+                                 np.sin(lt)])
+    pts = np.array([q(0.5, 0.2), q(0.5 + 1e-4, 0.2), q(0.7, 1.0), q(0.7, 1.0 + 1e-4)])
+    ang = np.degrees(np.abs(nw.angles_to_meridian(pts, np.array([[0, 1], [2, 3]]), (0, 0, 1))))
+    np.testing.assert_allclose(np.minimum(ang, 180 - ang), [0, 90], atol=1e-3)
+
+
 def test_closed_end_share_counts_dangling_tips():
     #  0 — 1 — 2   and a branch 1 — 3; points 0 and 2 on the boundary, 3 a dangling tip
     edges = np.array([[0, 1], [1, 2], [1, 3]])
