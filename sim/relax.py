@@ -96,7 +96,7 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
         :class:`sim.constraints.Projectors`).  None: every node free (the paper).
     anchor : float ≥ 0 — the substrate's shear stiffness k of a bonded layer: each node is
         pulled back towards where it was bonded, ``g_n ← P_n (g_n − k u_n)`` with ``u_n``
-        the accumulated displacement ``disp`` (required when k > 0).  0: no substrate
+        the accumulated displacement ``disp`` (no effect without it).  0: no substrate
         (the paper).  See :class:`sim.simulate.SimParams` ``bond_length``.
     """
     M = faces.shape[0]
@@ -113,11 +113,12 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
             k += 1
     for _ in range(n_steps):
         nodal_forces(faces, W, stress, N, g)
-        if anchor > 0.0:
-            for n in range(N):
-                g[n, 0] -= anchor * disp[n, 0]
-                g[n, 1] -= anchor * disp[n, 1]
-                g[n, 2] -= anchor * disp[n, 2]
+        if disp is not None:  # (a None disp must stay pruned for numba's typing)
+            if anchor > 0.0:
+                for n in range(N):
+                    g[n, 0] -= anchor * disp[n, 0]
+                    g[n, 1] -= anchor * disp[n, 1]
+                    g[n, 2] -= anchor * disp[n, 2]
         for k in range(nfix):
             g[fix_idx[k], 0] = 0.0
             g[fix_idx[k], 1] = 0.0
