@@ -28,8 +28,9 @@ against the paper's loop on the mud plane (means over seeds, ``tools/bench_round
 +19–28 % crack length, +14–25 % events, +18–43 % cells (1,900–20,900 triangles), at
 a third to a half of its time.  ``round_band = 0.85`` brings that to +0–3 %, +0–4 %,
 −5–+7 % at about half the paper loop's time; it is not the default because the bonded
-glaze's crackle network depends on the rounds: with the paper's loop its cracks run in
-hoops (m2 of the angle to the cup's axis 0.34, 0.28 at band 0.85, 0.06 at 0.5).
+glaze without a shear lag depends on the rounds: with the paper's loop its cracks line up
+with the cup's axis (m2 of the angle to it 0.34, signed +0.34; 0.28 at band 0.85, 0.06 at
+0.5) as the foot's relief spreads up the cup; with ``bond_length`` 4 band 0.85 gives 0.07.
 ``tests/sim/test_simulate.py`` pins the bias.
 
 Relaxation time and resolution (see :mod:`sim.relax`).  Δt is dimensionless and does
