@@ -41,10 +41,11 @@ simulation mesh S, the passes and the finishing — for seeds 1–3 (pooled) unl
   them, first pass (Fig. 9);
 * ``tube_m2``/``_m4``/``_m6`` — orientation moments of the segments' angles to the axis
   for plain uniform shrinkage (1.8, above τ) of a bonded layer on the curvature-bias tube
-  (rims symmetric, no bias), and ``sphere_m2``/``_m4``/``_m6`` the same to the meridians on
-  crackle glass's sphere (below 60° latitude, no finishing; angles in the sphere's own
-  tangent plane, :func:`sim.network.angles_to_meridian`): no imprint of the mesh on a
-  curved asset either.
+  (rims symmetric, no bias; ``tube_m2_interior``: ≥ ``MUD_INTERIOR`` from the mirror
+  rims, where cracks run along them), and ``sphere_m2``/``_m4``/``_m6`` the same to the
+  meridians on crackle glass's sphere (below 60° latitude, no finishing; angles in the
+  sphere's own tangent plane, :func:`sim.network.angles_to_meridian`): no imprint of the
+  mesh on a curved asset either.
 """
 
 from __future__ import annotations
@@ -250,8 +251,12 @@ def curved(run: Runner) -> dict:
     pts, e, _, L = graph(run.runs("curvature-bias", [
         "fields.0.initial=1.8", "fields.1.scale=0.0", "sim.bonded=true",
         "sim.open_boundary=symmetric"]))
-    for k, v in nw.orientation_moments(nw.angles_to_axis(pts, e, (0, 0, 1)), L).items():
+    ang = nw.angles_to_axis(pts, e, (0, 0, 1))
+    for k, v in nw.orientation_moments(ang, L).items():
         out[f"tube_m{k}"] = v
+    z = 0.5 * (pts[e[:, 0], 2] + pts[e[:, 1], 2])  # the tube is 1 high; its rims are mirrors
+    inner = (z >= MUD_INTERIOR) & (z <= 1.0 - MUD_INTERIOR)
+    out["tube_m2_interior"] = nw.orientation_moments(ang[inner], L[inner])[2]
     pts, e, _, L = graph(run.runs("crackle-glass", ["bake.finish=false"]))
     mid = 0.5 * (pts[e[:, 0]] + pts[e[:, 1]])
     low = np.abs(mid[:, 2]) < np.sin(np.radians(60)) * np.linalg.norm(mid, axis=1)
