@@ -161,6 +161,12 @@ def draw_tile(res, cracked, settings: BakeSettings, period: tuple[float, float],
         pts = pts + shift
         margin = (0.5 * settings.line_width_px + 1.0) / min(hw)
         pts, idx, age = periodic_segments(pts, idx, age, margin)
+        # where lines overlap (junctions) a sample keeps the last-drawn segment's age: draw
+        # bodies and caps in the order of age (ties have equal values), not in the order of
+        # the border's copies, which moves with the border
+        order = np.argsort(age[:, 0], kind="stable")
+        pts, age = pts[idx[order].ravel()], age[order]
+        idx = np.arange(pts.shape[0], dtype=np.int64).reshape(-1, 2)
         lines = raster.rasterize_line_values(pts, idx, age, hw, settings.line_width_px,
                                              supersample=settings.supersample)
         vals[..., CH_MASK] = lines.coverage
