@@ -275,11 +275,13 @@ def test_job_whose_workers_die_twice_fails_then_resumes(local, workers, tmp_path
 
 
 def test_ctrl_c_cancels_and_the_next_run_resumes(local, workers, tmp_path):
-    d, fast, _ = local
+    # the slow manifest: with the tiny one a loaded machine finished the batch before
+    # the signal landed (exit 0, not 130)
+    d, _, slow = local
     workers.start("w0")
     out = tmp_path / "out"
     env = {**ENV, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
-    proc = subprocess.Popen([sys.executable, "-m", "baker.app.cli", "batch", str(d / "fast.toml"),
+    proc = subprocess.Popen([sys.executable, "-m", "baker.app.cli", "batch", str(d / "slow.toml"),
                              "--scheduler", workers.address, "--out", str(out), "--quiet"],
                             env=env, stderr=subprocess.PIPE)
     try:
@@ -292,8 +294,8 @@ def test_ctrl_c_cancels_and_the_next_run_resumes(local, workers, tmp_path):
              "the cancelled job to leave the worker")
     doc = json.loads((out / REPORT_NAME).read_text())
     assert "cancelled" in {e["status"] for e in doc["jobs"]} and not hidden_dirs(out)
-    rep = run_batch(d / "fast.toml", scheduler=workers.address, out=str(out))
-    assert rep.failed == 0 and rep.baked + rep.skipped == 3 and snapshot(out) == fast
+    rep = run_batch(d / "slow.toml", scheduler=workers.address, out=str(out))
+    assert rep.failed == 0 and rep.baked + rep.skipped == 3 and snapshot(out) == slow
 
 
 def test_preset_images_travel_by_content(tmp_path):
