@@ -57,6 +57,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import relax, separation
+from .active import LocalRelaxation
 from .constraints import Projectors
 from .crack import CrackPolicy, crack_node
 from .fields.base import StressField
@@ -65,6 +66,9 @@ from .periodic import min_image
 
 
 OPEN_BOUNDARIES = ("free", "symmetric")
+# Default of SimParams.active_tol: statistically the same patterns as the global loop
+# (tools/compare_local.py) at a cost per event that does not grow with the mesh.
+ACTIVE_TOL = 0.01
 FIXED_HOLDS = ("all", "along")
 
 
@@ -108,6 +112,13 @@ class SimParams:
         (:func:`sim.relax.relax_steps` ``anchor`` k = 1 / bond_length²), so the relief of a
         free edge or a crack reaches about this far into the layer instead of spreading
         through all of it (a departure, see :mod:`sim.constraints`).  Needs ``bonded``.
+    active_tol : local relaxation (:mod:`sim.active`): a node moves only while its net
+        force exceeds ``active_tol · σ_ref · κ_n`` (σ_ref the RMS stress of the pass's
+        fields, κ_n the fan response: the force as a stress, relative to the field's),
+        and separation tensors are recomputed only where a fan's stress changed.  0 gives
+        the global steps exactly (every node with any force moves); None runs the global
+        kernels themselves.  Passes with a stress rate or a ``bond_length`` always run
+        globally.
     """
 
     toughness: float = 0.95
@@ -130,6 +141,7 @@ class SimParams:
     open_boundary: str = "free"
     fixed_hold: str = "all"
     bond_length: float | None = None
+    active_tol: float | None = ACTIVE_TOL
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -159,6 +171,8 @@ class SimParams:
         need(self.fixed_hold in FIXED_HOLDS, "fixed_hold", f"one of {list(FIXED_HOLDS)}")
         need(self.bond_length is None or (self.bond_length > 0 and self.bonded),
              "bond_length", "None, or > 0 edge lengths with bonded = true")
+        need(self.active_tol is None or (math.isfinite(self.active_tol) and self.active_tol >= 0),
+             "active_tol", "None or a finite tolerance ≥ 0")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -203,6 +217,8 @@ class Simulation:
         self._blocked: set[int] = set()
         self._projectors = Projectors(False, False)
         self._anchor = 0.0  # substrate shear stiffness k of the pass (SimParams.bond_length)
+        self._local: LocalRelaxation | None = None
+        self._sep_threshold = -math.inf  # local v⁺ are exact above this (sim.active)
 
     # -- kernels on the live arrays
     def _zeroed(self) -> np.ndarray:
@@ -219,9 +235,36 @@ class Simulation:
         # the substrate adds k to every eigenvalue of P K P: λ_max + k ≤ 2 safety / (1.1 Δt)
         return 1.0 / (1.0 / dt + 1.1 * self._anchor / (2.0 * safety)) if self._anchor else dt
 
+    def _sync(self) -> None:
+        """Hand the vertices whose faces changed (``update_geometry``) to the local
+        state and the projectors."""
+        m = self.mesh
+        if m.changed_vertices:
+            if self._local is not None:
+                self._local.mesh_changed(np.fromiter(m.changed_vertices, np.int64))
+            self._projectors.update(m)
+            m.changed_vertices.clear()
+
+    def _bound(self) -> float:
+        """Gershgorin bound on λ_max(K) (kept per node by the local state)."""
+        m = self.mesh
+        if self._local is not None:
+            self._sync()
+            return self._local.bound(self._zeroed())
+        return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
+
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
         m = self.mesh
         if n_steps <= 0:
+            return
+        if with_rate:
+            self._local = None  # a rate changes the stress everywhere: global from here
+        if self._local is not None:
+            self._sync()
+            self._local.relax(n_steps, dt, self._zeroed(), self._projectors.update(m),
+                              m.displacement)
+            self.n_steps += n_steps
+            self.time += n_steps * dt
             return
         if self._g.shape[0] < m.n_vertices:
             self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
@@ -242,6 +285,12 @@ class Simulation:
         if face_scale is not None and np.shape(face_scale) != (m.n_faces,):
             raise ValueError(f"face_scale: expected shape ({m.n_faces},), "
                              f"got {np.shape(face_scale)}")
+        if self._local is not None:
+            self._sync()
+            if threshold < self._sep_threshold:  # stored bounds may not be exact enough
+                self._local.invalidate()
+            self._sep_threshold = max(self._sep_threshold, threshold)
+            return self._local.separation(face_scale, threshold)
         zeta = np.empty((m.n_vertices, 6))
         lam = np.empty(m.n_vertices)
         separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices, m.kappa,
@@ -293,6 +342,12 @@ class Simulation:
             1.0 / (params.bond_length * ratio) ** 2
         dt = self._dt0 = self._dt(params.dt_safety)
         self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
+        self._local = None
+        # a rate changes every element each step, and the substrate anchor of a bonded
+        # layer (bond_length) is not in the local kernels: both run globally
+        if params.active_tol is not None and not with_rate and not self._anchor:
+            self._local = LocalRelaxation(m, params.active_tol, _stress_scale(m, params))
+            self._sep_threshold = -math.inf
         t_event = params.relax_time_per_event * ratio
         t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
         self._steps_left = params.max_relax_steps
@@ -346,7 +401,7 @@ class Simulation:
             if m.update_geometry():
                 # cracking may stiffen the mesh (clamped slivers): shrink Δt if the
                 # guaranteed bound rose above its value at the start of the pass
-                bound = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
+                bound = self._bound()
                 dt = self._dt0 * min(1.0, self._bound0 / bound) if bound > 0 else self._dt0
             self._relax_for(t_event * max(picked, 1), dt, with_rate)
 
@@ -373,6 +428,13 @@ class Simulation:
     def result(self) -> SimResult:
         return self.mesh.result(n_events=self.n_events, n_relax_steps=self.n_steps,
                                 sim_time=self.time, stop_reason=self.stop_reason)
+
+
+def _stress_scale(m: CrackMesh, params: SimParams) -> float:
+    """σ_ref of :mod:`sim.active`: area-weighted RMS of ``|σ|_F`` (τ if that is 0)."""
+    s, a = m.stress, m.area
+    ms = float(np.sum(a * (s[:, 0] ** 2 + s[:, 1] ** 2 + 2.0 * s[:, 2] ** 2)) / np.sum(a))
+    return math.sqrt(ms) if ms > 0 else params.toughness
 
 
 def _checked(a, m: int, who: str, what: str) -> np.ndarray:
