@@ -2,6 +2,7 @@
 
     python tools/bench_bake.py            # 20k simulated triangles, 2048² maps
     python tools/bench_bake.py --quick    # tiny sizes (smoke test)
+    python tools/bench_bake.py --large    # 4096² maps at ~300k simulation triangles (minutes)
 
 The input is a procedural bumpy sphere (5,120 triangles) simplified to a 2,000-face
 output mesh L, unwrapped with xatlas, refined to ~20k simulation triangles, cracked with
@@ -17,6 +18,9 @@ Then a tileable material (``--no-tile`` skips it): a 2048² mud tile at ~80,000 
 triangles (the issue's target: ≤ 15 s), ``tile_<stage>_s`` per stage, ``tile_bake_s``,
 ``tile_write_s`` (maps, the glTF sample, cracks.json), ``tile_total_s``,
 ``tile_sim_triangles`` and ``tile_crack_events``.
+
+``--large`` (issue 13) bakes the sphere at 4096² from ~300,000 simulation triangles
+(output mesh 8,000 faces); the figures are the same.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-tile", action="store_true", help="skip the tileable material")
+    ap.add_argument("--large", action="store_true", help="4096² at ~300k simulation triangles")
     a = ap.parse_args(argv)
     passes = [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
     mesh = bumpy_sphere()
@@ -57,9 +62,12 @@ def main(argv=None) -> int:
         warm = bake(mesh, passes=passes, seed=1,
                     settings=BakeSettings(resolution=64, sim_triangles=2000, output_faces=500))
         write_package(gather(warm), Path(tmp) / "warm")
-        s = BakeSettings(resolution=256 if a.quick else 2048,
-                         sim_triangles=3000 if a.quick else 20000,
-                         output_faces=500 if a.quick else 2000)
+        if a.large:
+            s = BakeSettings(resolution=4096, sim_triangles=300_000, output_faces=8000)
+        else:
+            s = BakeSettings(resolution=256 if a.quick else 2048,
+                             sim_triangles=3000 if a.quick else 20000,
+                             output_faces=500 if a.quick else 2000)
         t0 = time.perf_counter()
         res = bake(mesh, passes=passes, settings=s, seed=1)
         t1 = time.perf_counter()

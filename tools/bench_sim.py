@@ -26,11 +26,23 @@ Figures (best of ``--repeat`` runs, after JIT warm-up):
   and 80k triangles; ``mud_tile_<triangles>_s`` / ``_events`` — finished mud on a 1 × 1
   tile, and ``mud_square_<triangles>_s`` / ``_events`` the same on the isotropic square
   with mirror edges (the non-periodic preset's domain), same triangle count.
+
+Scaling (issue 13; ``--scale``, and ``--large`` for the 1M run — minutes each): the
+issue's setup, ``SimParams(alpha=0.85, toughness=0.95)`` with ``UniformShrinkage(1.0,
+jitter=0.05)`` on ``primitives.plane(cells, rng=1)``, each run in its own subprocess so
+that its peak RSS is its own: ``mud_<T>_sim_s``, ``mud_<T>_events``,
+``per_event_ms_<T>``, ``mud_<T>_rss_mb`` (and ``mud_<T>_cpu_s_<n>t``, the process's
+CPU time: on a shared machine it is disturbed less than the wall time) for T = 19,602,
+304,200 (and 999,698 ≈ 1M, printed as ``mud_1000000_…``), with 1 and 2 numba threads (``…_1t`` / ``…_2t``; the
+unsuffixed figure is the better of the two), in the default mode
+(``SimParams.active_tol``; ``--tol none`` for the global kernels).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -219,12 +231,73 @@ def materials(scale: int) -> dict[str, float]:
     return out
 
 
+def scale_run(cells: int, threads: int, tol: str) -> dict:
+    """One issue-13 run in this process (called in a subprocess by :func:`scaling`)."""
+    import resource
+
+    import numba
+
+    from sim.simulate import ACTIVE_TOL
+
+    numba.set_num_threads(threads)
+    kw = {} if tol == "default" else {"active_tol": None if tol == "none" else float(tol)}
+    params = SimParams(alpha=0.85, toughness=0.95, **kw)
+    field = [UniformShrinkage(1.0, jitter=0.05)]
+    Simulation(CrackMesh(*primitives.plane(6, rng=1)), 1).run(params, field)  # JIT
+    mesh = CrackMesh(*primitives.plane(cells, rng=1))
+    sim = Simulation(mesh, 1)
+    t, c = time.perf_counter(), time.process_time()
+    sim.run(params, field)
+    dt = time.perf_counter() - t
+    return {"sim_s": dt, "cpu_s": time.process_time() - c, "events": sim.n_events,
+            "steps": sim.n_steps,
+            "per_event_ms": 1e3 * dt / max(sim.n_events, 1),
+            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "tol": params.active_tol if tol != "default" else ACTIVE_TOL}
+
+
+def scaling(large: bool, tol: str) -> dict[str, float]:
+    out: dict[str, float] = {}
+    sizes = [99, 390] + ([707] if large else [])
+    for cells in sizes:
+        T = 2 * cells * cells
+        name = 1000000 if cells == 707 else T
+        best = None
+        for threads in (1, 2):
+            cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), tol]
+            r = json.loads(subprocess.run(cmd, check=True, capture_output=True,
+                                          text=True).stdout.strip().splitlines()[-1])
+            for k in ("sim_s", "cpu_s", "events", "per_event_ms", "rss_mb"):
+                key = f"per_event_ms_{name}" if k == "per_event_ms" else f"mud_{name}_{k}"
+                out[f"{key}_{threads}t"] = r[k]
+            if best is None or r["sim_s"] < best["sim_s"]:
+                best = r
+        out[f"mud_{name}_sim_s"] = best["sim_s"]
+        out[f"mud_{name}_events"] = best["events"]
+        out[f"per_event_ms_{name}"] = best["per_event_ms"]
+        out[f"mud_{name}_rss_mb"] = best["rss_mb"]
+    return out
+
+
 def main(argv=None) -> int:
+    if argv is None and len(sys.argv) > 1 and sys.argv[1] == "--scale-run":
+        print(json.dumps(scale_run(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4])))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-materials", action="store_true", help="skip the per-material runs")
+    ap.add_argument("--scale", action="store_true",
+                    help="also the issue-13 scaling runs at 19,602 and 304,200 triangles")
+    ap.add_argument("--large", action="store_true", help="with --scale: also ~1M triangles")
+    ap.add_argument("--only-scale", action="store_true", help="only the scaling runs")
+    ap.add_argument("--tol", default="default",
+                    help="active_tol of the scaling runs: default, none (global) or a number")
     a = ap.parse_args(argv)
+    if a.only_scale:
+        for name, value in scaling(a.large, a.tol).items():
+            print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
+        return 0
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
     figures = {**isomesh(2000 if a.quick else 20000, a.repeat), **kernels(kcells, a.repeat),
                **mud(mcells, a.repeat)}
@@ -233,6 +306,8 @@ def main(argv=None) -> int:
     if not a.no_materials:
         materials(8)  # warm-up of every field's and post-process's kernels
         figures.update(materials(8 if a.quick else 1))
+    if a.scale:
+        figures.update(scaling(a.large, a.tol))
     for name, value in figures.items():
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
     return 0
