@@ -50,7 +50,7 @@ from .active_kernels import (DENSE_DIV, PAR_MIN, build_corners, refresh_corners,
 def _grow(a: np.ndarray, need: int, fill=0) -> np.ndarray:
     if need <= a.shape[0]:
         return a
-    b = np.full((max(need, 2 * a.shape[0], 16),) + a.shape[1:], fill, dtype=a.dtype)
+    b = np.full((max(need, a.shape[0] + a.shape[0] // 4, 16),) + a.shape[1:], fill, dtype=a.dtype)
     b[: a.shape[0]] = a
     return b
 

@@ -20,7 +20,7 @@ A :class:`CrackMesh` is the one stateful object of the simulation.  It holds
 * the crack record: one entry per crack edge (root pair, birth event, simulated time,
   pass index) and the set of crack tips.
 
-Growable arrays double their capacity; kernels receive views of the live part.
+Growable arrays grow by a quarter of their capacity; kernels receive views of the live part.
 Derived per-face geometry is recomputed only for faces a crack touched
 (:meth:`update_geometry`), never globally.
 """
@@ -112,7 +112,9 @@ class SimResult:
 def _grow(a: np.ndarray, need: int) -> np.ndarray:
     if need <= a.shape[0]:
         return a
-    cap = max(need, 2 * a.shape[0], 16)
+    # by a quarter, not double: still amortised O(1) per element, and a 1M-triangle mesh
+    # that cracks a few per cent more faces does not double its ~700 MB of face arrays
+    cap = max(need, a.shape[0] + a.shape[0] // 4, 16)
     b = np.zeros((cap,) + a.shape[1:], dtype=a.dtype)
     b[: a.shape[0]] = a
     return b

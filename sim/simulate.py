@@ -66,9 +66,12 @@ from .periodic import min_image
 
 
 OPEN_BOUNDARIES = ("free", "symmetric")
-# Default of SimParams.active_tol: statistically the same patterns as the global loop
-# (tools/compare_local.py) at a cost per event that does not grow with the mesh.
-ACTIVE_TOL = 0.01
+# Default of SimParams.active_tol: the global kernels.  Measured on the issue-13 mud setup
+# (tools/compare_local.py, tools/bench_sim.py --scale), local relaxation at 0.01 costs
+# as much CPU per event as the global loop or more (relief zones stay active, see
+# docs/simulation.md) and shifts the T-junction share by ~5 points; a tolerance large
+# enough to pay (0.1) changes the pattern.  It stays opt-in until one is both.
+ACTIVE_TOL: float | None = None
 FIXED_HOLDS = ("all", "along")
 
 
@@ -116,9 +119,9 @@ class SimParams:
         force exceeds ``active_tol · σ_ref · κ_n`` (σ_ref the RMS stress of the pass's
         fields, κ_n the fan response: the force as a stress, relative to the field's),
         and separation tensors are recomputed only where a fan's stress changed.  0 gives
-        the global steps exactly (every node with any force moves); None runs the global
-        kernels themselves.  Passes with a stress rate or a ``bond_length`` always run
-        globally.
+        the global steps (bit for bit where every node has a force, to rounding
+        otherwise; the same crack record); None (the default) runs the global kernels
+        themselves.  Passes with a stress rate or a ``bond_length`` always run globally.
     """
 
     toughness: float = 0.95

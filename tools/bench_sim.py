@@ -237,8 +237,6 @@ def scale_run(cells: int, threads: int, tol: str) -> dict:
 
     import numba
 
-    from sim.simulate import ACTIVE_TOL
-
     numba.set_num_threads(threads)
     kw = {} if tol == "default" else {"active_tol": None if tol == "none" else float(tol)}
     params = SimParams(alpha=0.85, toughness=0.95, **kw)
@@ -253,12 +251,12 @@ def scale_run(cells: int, threads: int, tol: str) -> dict:
             "steps": sim.n_steps,
             "per_event_ms": 1e3 * dt / max(sim.n_events, 1),
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-            "tol": params.active_tol if tol != "default" else ACTIVE_TOL}
+            "tol": params.active_tol}
 
 
-def scaling(large: bool, tol: str) -> dict[str, float]:
+def scaling(large: bool, tol: str, quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
-    sizes = [99, 390] + ([707] if large else [])
+    sizes = [8, 12] if quick else [99, 390] + ([707] if large else [])
     for cells in sizes:
         T = 2 * cells * cells
         name = 1000000 if cells == 707 else T
@@ -295,7 +293,7 @@ def main(argv=None) -> int:
                     help="active_tol of the scaling runs: default, none (global) or a number")
     a = ap.parse_args(argv)
     if a.only_scale:
-        for name, value in scaling(a.large, a.tol).items():
+        for name, value in scaling(a.large, a.tol, a.quick).items():
             print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
         return 0
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
@@ -307,7 +305,7 @@ def main(argv=None) -> int:
         materials(8)  # warm-up of every field's and post-process's kernels
         figures.update(materials(8 if a.quick else 1))
     if a.scale:
-        figures.update(scaling(a.large, a.tol))
+        figures.update(scaling(a.large, a.tol, a.quick))
     for name, value in figures.items():
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
     return 0

@@ -74,17 +74,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, nargs="+", default=[99, 390])
     ap.add_argument("--tol", type=float, nargs="+", default=None,
-                    help="tolerances to compare with the global mode (default: the default)")
+                    help="tolerances to compare with the global mode (default: 0.01)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     a = ap.parse_args(argv)
-    from sim.simulate import ACTIVE_TOL
-
-    tols = a.tol if a.tol is not None else [ACTIVE_TOL]
+    tols = a.tol if a.tol is not None else [0.01]
     cells = [12] if a.quick else a.cells
     seeds = a.seeds[:1] if a.quick else a.seeds
-    Simulation(CrackMesh(*primitives.plane(6, rng=1)), 1).run(SimParams(),
-                                                                [UniformShrinkage(1.0)])
+    for tol in [None] + tols:  # JIT warm-up of both paths
+        Simulation(CrackMesh(*primitives.plane(6, rng=1)), 1).run(SimParams(active_tol=tol),
+                                                                    [UniformShrinkage(1.0)])
     for c in cells:
         k = 2 * c * c
         means = {}

@@ -32,7 +32,8 @@ def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
         "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_large.py",
         "bench_raster.py", "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
-        "gallery.py", "make_preset_images.py", "tile_seams.py", "bench_batch.py"}, \
+        "compare_local.py", "gallery.py", "make_preset_images.py", "tile_seams.py",
+        "bench_batch.py"}, \
         "a new tool needs a smoke test here"
 
 
@@ -45,6 +46,19 @@ def test_bench_flatness_quick():
 def test_bench_sim_quick():
     f = figures(run("bench_sim.py", "--quick", "--repeat", "1"))
     assert len(f) >= 3 and all(float(v) >= 0 for v in f.values())
+
+
+def test_bench_sim_scaling_quick():
+    f = figures(run("bench_sim.py", "--only-scale", "--quick", "--tol", "0.01"))
+    for k in (128, 288):
+        assert int(f[f"mud_{k}_events"]) > 0 and float(f[f"per_event_ms_{k}"]) > 0
+        assert float(f[f"mud_{k}_rss_mb_1t"]) > 10 and f"mud_{k}_sim_s_2t" in f
+
+
+def test_compare_local_quick():
+    f = figures(run("compare_local.py", "--quick"))
+    assert float(f["global_288_mean_length"]) > 0
+    assert abs(float(f["tol0.01_288_vs_global_length_rel"])) < 1
 
 
 def test_bench_bake_quick():
