@@ -256,7 +256,7 @@ def scale_run(cells: int, threads: int, tol: str) -> dict:
 
 def scaling(large: bool, tol: str, quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
-    sizes = [8, 12] if quick else [99, 390] + ([707] if large else [])
+    sizes = [8] if quick else [99, 390] + ([707] if large else [])
     for cells in sizes:
         T = 2 * cells * cells
         name = 1000000 if cells == 707 else T

@@ -12,7 +12,8 @@ T-junction share, orientation moments m2/m4/m6; it prints one ``name: value`` li
 figure — per seed, the seed mean, and for each tolerance the relative difference of the
 means from the global mode (``…_rel`` for lengths and tortuosity, ``…_pts`` for the
 T share in percentage points, ``…_diff`` for the moments) — plus wall time, events and
-the work counters of :mod:`sim.active`.
+the work counters of :mod:`sim.active` (a tolerance's name writes its point as ``p``:
+``tol0p01``).
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
         k = 2 * c * c
         means = {}
         for tol in [None] + tols:
-            name = "global" if tol is None else f"tol{tol:g}"
+            name = "global" if tol is None else "tol" + f"{tol:g}".replace(".", "p")
             rows = [run(c, tol, s) for s in seeds]
             for s, r in zip(seeds, rows):
                 for key, v in r.items():

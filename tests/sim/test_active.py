@@ -152,11 +152,17 @@ def test_deterministic_and_identical_across_thread_counts():
 
 
 def test_local_statistics_match_global_pooled_over_seeds():
-    """The default tolerance against the global kernels on ~5k triangles, three seeds
+    """active_tol = 0.01 against the global kernels on ~5k triangles, three seeds
     pooled: crack length and events within a few per cent (tools/compare_local.py
-    measures the full issue-13 comparison at 19,602 and 304,200 triangles)."""
-    glob = [_run(None, cells=50, seed=s, alpha=0.85, toughness=0.95) for s in (1, 2, 3)]
-    loc = [_run(0.01, cells=50, seed=s, alpha=0.85, toughness=0.95) for s in (1, 2, 3)]
+    measures the full issue-13 comparison at 19,602 and 304,200 triangles).  One thread:
+    the results do not depend on it (tested above) and it is faster on a shared machine."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        glob = [_run(None, cells=50, seed=s, alpha=0.85, toughness=0.95) for s in (1, 2, 3)]
+        loc = [_run(0.01, cells=50, seed=s, alpha=0.85, toughness=0.95) for s in (1, 2, 3)]
+    finally:
+        numba.set_num_threads(before)
     length = lambda runs: sum(r.crack_length() for _, r in runs)  # noqa: E731
     events = lambda runs: sum(s.n_events for s, _ in runs)  # noqa: E731
     assert abs(length(loc) / length(glob) - 1) < 0.05

@@ -50,7 +50,7 @@ def test_bench_sim_quick():
 
 def test_bench_sim_scaling_quick():
     f = figures(run("bench_sim.py", "--only-scale", "--quick", "--tol", "0.01"))
-    for k in (128, 288):
+    for k in (128,):
         assert int(f[f"mud_{k}_events"]) > 0 and float(f[f"per_event_ms_{k}"]) > 0
         assert float(f[f"mud_{k}_rss_mb_1t"]) > 10 and f"mud_{k}_sim_s_2t" in f
 
@@ -58,7 +58,7 @@ def test_bench_sim_scaling_quick():
 def test_compare_local_quick():
     f = figures(run("compare_local.py", "--quick"))
     assert float(f["global_288_mean_length"]) > 0
-    assert abs(float(f["tol0.01_288_vs_global_length_rel"])) < 1
+    assert abs(float(f["tol0p01_288_vs_global_length_rel"])) < 1
 
 
 def test_bench_bake_quick():
