@@ -68,11 +68,21 @@ def test_tol_zero_sparse_front_equals_global_and_grows_one_ring_per_step():
         assert_allclose(disp, ref_d, rtol=1e-13, atol=1e-18)
         assert_array_equal(m.stress == 0, ref == 0)  # the same faces changed
         fronts.append(loc.n_candidates)
+        if len(fronts) == 1:  # every ζ fresh: the later (lists) steps mark what they change
+            loc.separation(None, -np.inf)
+            fresh = loc.zeta_updates
     moved = np.nonzero(np.any(ref_d != 0, axis=1))[0]
     assert fronts[0] < fronts[1] < fronts[2] < fronts[3] < m.n_vertices // 2
     assert moved.size < fronts[-1]
     # the first step tests every node, the next three only the front
     assert loc.node_updates - m.n_vertices < 0.25 * 3 * m.n_vertices
+    n = m.n_vertices
+    z, lam = np.empty((n, 6)), np.empty(n)
+    separation.separation_tensors(m.faces, m.W, m.stress, n, m.kappa, None, m.residual, z, lam,
+                                  -np.inf)
+    z2, lam2 = loc.separation(None, -np.inf)
+    assert_allclose(z2, z, rtol=0, atol=1e-13)
+    assert 0 < loc.zeta_updates - fresh < n // 2  # only the front was recomputed
 
 
 def test_local_separation_equals_global():
@@ -125,6 +135,27 @@ def test_equilibrium_goes_quiet():
     steps = s.n_steps
     assert steps > 10 and loc.n_candidates == 0
     assert loc.node_updates <= 2 * m.n_vertices  # the first step, and its halo
+
+
+def test_crack_insertion_wakes_its_neighbourhood():
+    """After the field has gone quiet, a crack seeds the active set: the nodes around it
+    move (and nothing far away does)."""
+    from sim.crack import crack_node
+
+    m = CrackMesh(*primitives.plane(30, rng=5))
+    s = Simulation(m, 1)
+    p = SimParams(toughness=2.0, active_tol=1e-3, open_boundary="symmetric",
+                  relax_time_initial=3.0)
+    s.run(p, [UniformShrinkage(1.0)])
+    assert s._local.n_candidates == 0
+    v = int(np.argmin(np.linalg.norm(m.positions, axis=1)))
+    before = m.displacement.copy()
+    assert crack_node(m, v, np.array([1.0, 0.0, 0.0]), 0.0, 0.0, p.policy, 1, s.time) is not None
+    m.update_geometry()
+    s.relax(5, s._dt0, False)
+    moved = np.linalg.norm(m.displacement[: before.shape[0]] - before, axis=1) > 0
+    far = np.linalg.norm(m.positions[: before.shape[0]], axis=1) > 0.3
+    assert moved.sum() >= 6 and not np.any(moved & far)
 
 
 def test_stress_rate_runs_global():
