@@ -16,7 +16,8 @@ orientation moments, tortuosity, junction angles — the claims as numbers),
 :mod:`sim.isomesh` (isotropic simulation meshes conforming to a parameter mesh),
 :mod:`sim.constraints` (bonded layers, symmetric and held boundaries: projectors of the
 virtual displacement), :mod:`sim.periodic` (the flat-torus domain of tileable materials:
-its mesh, the minimum image, the periodic crack graph).
+its mesh, the minimum image, the periodic crack graph), :mod:`sim.active` (local
+relaxation on an active set of nodes, ``SimParams.active_tol``).
 """
 
 from . import boundary, periodic, post, primitives

@@ -21,21 +21,30 @@ forward-Euler steps on an *active set* of nodes:
 
 A node that falls below the tolerance keeps its small residual force and stops moving
 until a change in its fan wakes it; that is the only approximation.  Relief from a crack
-spreads about one ring per unit time and its force falls as it spreads, so the active
-set follows the crack fronts instead of the whole mesh.  With ``active_tol = 0`` every
-node with any force moves, and the steps are the global kernel's to the last bit: the
-forces are gathered over each node's faces in increasing face order, the order in which
-:func:`sim.relax.nodal_forces` scatters them (tested step by step, and on whole runs).
+spreads about one ring per unit time and its force falls as it spreads (only like 1/√t,
+so a relief zone stays above a tolerance ``tol`` for a time ≈ 1/tol²: on fields where
+every region keeps relaxing for the whole run, such as the mud setup, the active set
+becomes most of the mesh — measured in docs/simulation.md).
+
+A step with more than a third of the nodes as candidates is *dense*: forces scattered
+over all faces exactly as :func:`sim.relax.relax_steps` does (same order, same
+roundings), then the per-node test and the per-face update in parallel.  A step with
+fewer runs on lists, gathering each node's force over its faces in increasing face order
+(the global kernel's order; the fastmath roundings agree to ~1 ulp).  With
+``active_tol = 0`` every node with any force moves: dense steps equal the global ones
+bit for bit, lists steps to rounding, whole runs give the same crack record (tested).
 
 Stress *rates* change the stress everywhere each step; passes with one use the global
 kernels (:mod:`sim.simulate`).  The vertex → face table is a padded array of corners
 ``3 f + i`` (rows in increasing face order, refreshed for the vertices a crack changed);
 no per-node-pair structure is kept.
 
-Both cores: the per-node gathers and the per-face stress updates are independent and
-run as numba ``prange`` loops when a step has more than :data:`PAR_MIN` items; each item
-writes only its own row, so the results are identical for every thread count.  The list
-building between them (deduplication of faces and halo nodes) is sequential.
+Both cores: the per-node tests and gathers and the per-face stress updates are
+independent and run as numba ``prange`` loops (lists steps above :data:`PAR_MIN`
+items); each item writes only its own row, so the results are identical for every
+thread count.  The force scatter of dense steps and the list building (deduplication of
+faces and halo nodes) are sequential.  On a shared machine numba's default threading
+layer made two threads slower than one (docs/simulation.md).
 """
 
 from __future__ import annotations
