@@ -124,6 +124,25 @@ def test_tol_zero_whole_run_is_the_global_run(kw):
     assert_allclose(rb.displacement, ra.displacement, rtol=0, atol=1e-9)
 
 
+def test_tol_zero_on_the_periodic_tile_is_the_global_run():
+    """The flat torus (sim.periodic: no boundary, minimum-image geometry) as well, with
+    the cracks finished (§5) through the same local state."""
+    from sim import finish_cracks, periodic
+
+    out = []
+    for tol in (None, 0.0):
+        m = periodic.crack_mesh(periodic.periodic_mesh((1.0, 1.0), 0.06, seed=3), (1.0, 1.0))
+        s = Simulation(m, 3)
+        p = SimParams(active_tol=tol)
+        s.run(p, MUD)
+        finish_cracks(s, p)
+        out.append((s, s.result()))
+    (a, ra), (b, rb) = out
+    assert a.n_events == b.n_events > 10
+    assert_array_equal(ra.crack_roots, rb.crack_roots)
+    assert_allclose(rb.displacement, ra.displacement, rtol=0, atol=1e-9)
+
+
 def test_equilibrium_goes_quiet():
     """A field already in equilibrium (uniform tension, mirror boundary) activates
     nothing after the first step, at any positive tolerance."""
