@@ -263,8 +263,11 @@ def scaling(large: bool, tol: str, quick: bool = False) -> dict[str, float]:
         best = None
         for threads in (1, 2):
             cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), tol]
-            r = json.loads(subprocess.run(cmd, check=True, capture_output=True,
-                                          text=True).stdout.strip().splitlines()[-1])
+            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise RuntimeError(f"scaling run {cells} cells, {threads} threads failed:\n"
+                                   f"{done.stderr[-3000:]}")
+            r = json.loads(done.stdout.strip().splitlines()[-1])
             for k in ("sim_s", "cpu_s", "events", "per_event_ms", "rss_mb"):
                 key = f"per_event_ms_{name}" if k == "per_event_ms" else f"mud_{name}_{k}"
                 out[f"{key}_{threads}t"] = r[k]
