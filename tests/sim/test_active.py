@@ -181,6 +181,9 @@ def test_stress_rate_runs_global():
     s = Simulation(CrackMesh(*primitives.plane(12, rng=1)), 1)
     s.run(SimParams(active_tol=0.01, max_events=5), [UniformShrinkage(0.0, rate=1.0)])
     assert s._local is None
+    s = Simulation(CrackMesh(*primitives.plane(12, rng=1)), 1)  # the substrate anchor too
+    s.run(SimParams(active_tol=0.01, max_events=5, bonded=True, bond_length=3.0), MUD)
+    assert s._local is None
 
 
 def test_deterministic_and_identical_across_thread_counts():
