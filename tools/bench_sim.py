@@ -237,7 +237,7 @@ def scale_run(cells: int, threads: int, tol: str) -> dict:
 
     import numba
 
-    numba.set_num_threads(threads)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # env may cap it
     kw = {} if tol == "default" else {"active_tol": None if tol == "none" else float(tol)}
     params = SimParams(alpha=0.85, toughness=0.95, **kw)
     field = [UniformShrinkage(1.0, jitter=0.05)]
