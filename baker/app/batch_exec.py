@@ -127,11 +127,22 @@ def _client(where: Where, log):
                                 f"({type(e).__name__}: {e})") from None
         log(f"scheduler {where.scheduler}: {len(client.scheduler_info()['workers'])} workers")
         return client, None
-    os.environ.update(WORKER_ENV)   # inherited by the spawned workers, before numba starts
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-        cluster = LocalCluster(n_workers=where.local, threads_per_worker=1, processes=True,
-                               dashboard_address=None, env=dict(WORKER_ENV),
-                               silence_logs=logging.ERROR)
+    # the spawned workers (and their nannies, which restart them) inherit WORKER_ENV before
+    # numba starts; the client's own environment is put back afterwards, so that later
+    # subprocesses of the caller keep their thread counts
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+            cluster = LocalCluster(n_workers=where.local, threads_per_worker=1,
+                                   processes=True, dashboard_address=None,
+                                   env=dict(WORKER_ENV), silence_logs=logging.ERROR)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     log(f"local cluster: {where.local} worker processes")
     return Client(cluster), cluster
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
+from conftest import require
 from numpy.testing import assert_allclose, assert_array_equal
 
 from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives, relax, separation
@@ -188,11 +189,14 @@ def test_stress_rate_runs_global():
 
 def test_deterministic_and_identical_across_thread_counts():
     """Big enough for the parallel loops (> PAR_MIN nodes): 1 and 2 threads agree."""
+    many = require(numba.config.NUMBA_NUM_THREADS >= 2 and numba.config.NUMBA_NUM_THREADS,
+                   "numba has one thread here (NUMBA_NUM_THREADS=1 or one core): nothing "
+                   "to compare")
     cells = int(np.ceil(np.sqrt(PAR_MIN))) + 2
     before = numba.get_num_threads()
     out = []
     try:
-        for threads in (1, numba.config.NUMBA_NUM_THREADS, 1):
+        for threads in (1, many, 1):
             numba.set_num_threads(threads)
             _, r = _run(0.01, cells=cells, seed=2, max_events=150)
             out.append(r)
