@@ -10,6 +10,7 @@ import numba as nb
 import numpy as np
 
 from .geometry import _sym2_eig
+from .relax import face_stress_step
 from .separation import sym3_max_eigenvalue
 
 DENSE_DIV = 3  #: a step with more than N / DENSE_DIV candidates tests every node
@@ -123,28 +124,6 @@ def _force_and_test(faces, W, stress, adj, cnt, zeroed, proj, use_proj, kappa, t
     return _test(zeroed, proj, use_proj, kappa, tol_abs, v, g)
 
 
-@nb.njit(cache=True, fastmath=_FM)
-def _face_step(faces, W, stress, g, dt, f):
-    """Δσ_f = Δt sym(Fᵀ Σ_n g_n G_nᵀ) (Eq. 9, Eq. 8 corrected), as relax.relax_steps."""
-    d00 = 0.0
-    d01 = 0.0
-    d10 = 0.0
-    d11 = 0.0
-    for i in range(3):
-        v = faces[f, i]
-        p0 = W[f, 6] * g[v, 0] + W[f, 8] * g[v, 1] + W[f, 10] * g[v, 2]
-        p1 = W[f, 7] * g[v, 0] + W[f, 9] * g[v, 1] + W[f, 11] * g[v, 2]
-        gi0 = W[f, 2 * i]
-        gi1 = W[f, 2 * i + 1]
-        d00 += p0 * gi0
-        d01 += p0 * gi1
-        d10 += p1 * gi0
-        d11 += p1 * gi1
-    stress[f, 0] += dt * d00
-    stress[f, 1] += dt * d11
-    stress[f, 2] += dt * 0.5 * (d01 + d10)
-
-
 @nb.njit(cache=True, parallel=True, fastmath=_FM)
 def relax_local(faces, W, stress, zeroed, proj, use_proj, kappa, tol_abs, dt, n_steps,
                 adj, cnt, cand, n_cand, cmark, stale, n_stale, smark, g, disp,
@@ -213,7 +192,7 @@ def relax_local(faces, W, stress, zeroed, proj, use_proj, kappa, tol_abs, dt, n_
                 ch = keep[faces[f, 0]] or keep[faces[f, 1]] or keep[faces[f, 2]]
                 fmark[f] = ch
                 if ch:
-                    _face_step(faces, W, stress, g, dt, f)
+                    face_stress_step(faces, W, stress, g, dt, f)
             work_n += N
             work_f += M
             all_stale = True
@@ -271,10 +250,10 @@ def relax_local(faces, W, stress, zeroed, proj, use_proj, kappa, tol_abs, dt, n_
                 g[v, 2] = 0.0
         if n_f > PAR_MIN:
             for k in nb.prange(n_f):
-                _face_step(faces, W, stress, g, dt, flist[k])
+                face_stress_step(faces, W, stress, g, dt, flist[k])
         else:
             for k in range(n_f):
-                _face_step(faces, W, stress, g, dt, flist[k])
+                face_stress_step(faces, W, stress, g, dt, flist[k])
         work_f += n_f
         # the halo: every vertex of a changed face is a candidate of the next step
         n_cand = 0

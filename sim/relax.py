@@ -75,6 +75,33 @@ def nodal_forces(faces, W, stress, n_vertices, out):
 
 
 @nb.njit(cache=True, fastmath=True)
+def face_stress_step(faces, W, stress, g, dt, f):
+    """Face ``f``'s stress update from the nodes' virtual displacements, in place:
+    D = Σ_n Δp_n G_nᵀ (3×2) and Δσ = Δt sym(Fᵀ D) (Eq. 9 with Eq. 8 corrected).
+
+    faces (M, 3); W (M, 13) packed element data; stress (M, 3) as (σxx, σyy, σxy);
+    g (N, 3) the nodes' (projected) forces; dt the step.  Shared by :func:`relax_steps`
+    and the active-set kernels (:mod:`sim.active_kernels`), so both round alike."""
+    d00 = 0.0
+    d01 = 0.0
+    d10 = 0.0
+    d11 = 0.0
+    for i in range(3):
+        v = faces[f, i]
+        p0 = W[f, 6] * g[v, 0] + W[f, 8] * g[v, 1] + W[f, 10] * g[v, 2]
+        p1 = W[f, 7] * g[v, 0] + W[f, 9] * g[v, 1] + W[f, 11] * g[v, 2]
+        gi0 = W[f, 2 * i]
+        gi1 = W[f, 2 * i + 1]
+        d00 += p0 * gi0
+        d01 += p0 * gi1
+        d10 += p1 * gi0
+        d11 += p1 * gi1
+    stress[f, 0] += dt * d00
+    stress[f, 1] += dt * d11
+    stress[f, 2] += dt * 0.5 * (d01 + d10)
+
+
+@nb.njit(cache=True, fastmath=True)
 def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None,
                 anchor=0.0):
     """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
@@ -137,24 +164,7 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
                 disp[n, 1] += dt * g[n, 1]
                 disp[n, 2] += dt * g[n, 2]
         for f in range(M):
-            # D = Σ_n Δp_n G_nᵀ (3×2) and Δσ = sym(Fᵀ D)  (Eq. 9 with Eq. 8 corrected)
-            d00 = 0.0
-            d01 = 0.0
-            d10 = 0.0
-            d11 = 0.0
-            for i in range(3):
-                v = faces[f, i]
-                p0 = W[f, 6] * g[v, 0] + W[f, 8] * g[v, 1] + W[f, 10] * g[v, 2]
-                p1 = W[f, 7] * g[v, 0] + W[f, 9] * g[v, 1] + W[f, 11] * g[v, 2]
-                gi0 = W[f, 2 * i]
-                gi1 = W[f, 2 * i + 1]
-                d00 += p0 * gi0
-                d01 += p0 * gi1
-                d10 += p1 * gi0
-                d11 += p1 * gi1
-            stress[f, 0] += dt * d00
-            stress[f, 1] += dt * d11
-            stress[f, 2] += dt * 0.5 * (d01 + d10)
+            face_stress_step(faces, W, stress, g, dt, f)
             if rate is not None:
                 stress[f, 0] += dt * rate[f, 0]
                 stress[f, 1] += dt * rate[f, 1]
