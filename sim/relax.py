@@ -138,37 +138,76 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
         if fixed[n]:
             fix_idx[k] = n
             k += 1
-    for _ in range(n_steps):
-        nodal_forces(faces, W, stress, N, g)
+    # One pass over the faces per step: each face's stress update (Eq. 9) is followed by
+    # the scatter of its new stress's forces (Eq. 1) for the next step, in increasing face
+    # order — the sums nodal_forces would form, so the results do not change; the faces'
+    # data is read once per step instead of twice (the loop is memory-bound).
+    g2 = np.empty((N, 3))
+    cur = g
+    nxt = g2
+    if n_steps > 0:
+        nodal_forces(faces, W, stress, N, cur)
+    for step in range(n_steps):
         if disp is not None:  # (a None disp must stay pruned for numba's typing)
             if anchor > 0.0:
                 for n in range(N):
-                    g[n, 0] -= anchor * disp[n, 0]
-                    g[n, 1] -= anchor * disp[n, 1]
-                    g[n, 2] -= anchor * disp[n, 2]
+                    cur[n, 0] -= anchor * disp[n, 0]
+                    cur[n, 1] -= anchor * disp[n, 1]
+                    cur[n, 2] -= anchor * disp[n, 2]
         for k in range(nfix):
-            g[fix_idx[k], 0] = 0.0
-            g[fix_idx[k], 1] = 0.0
-            g[fix_idx[k], 2] = 0.0
+            cur[fix_idx[k], 0] = 0.0
+            cur[fix_idx[k], 1] = 0.0
+            cur[fix_idx[k], 2] = 0.0
         if proj is not None:
             for n in range(N):
-                x = g[n, 0]
-                y = g[n, 1]
-                z = g[n, 2]
-                g[n, 0] = proj[n, 0, 0] * x + proj[n, 0, 1] * y + proj[n, 0, 2] * z
-                g[n, 1] = proj[n, 1, 0] * x + proj[n, 1, 1] * y + proj[n, 1, 2] * z
-                g[n, 2] = proj[n, 2, 0] * x + proj[n, 2, 1] * y + proj[n, 2, 2] * z
+                x = cur[n, 0]
+                y = cur[n, 1]
+                z = cur[n, 2]
+                cur[n, 0] = proj[n, 0, 0] * x + proj[n, 0, 1] * y + proj[n, 0, 2] * z
+                cur[n, 1] = proj[n, 1, 0] * x + proj[n, 1, 1] * y + proj[n, 1, 2] * z
+                cur[n, 2] = proj[n, 2, 0] * x + proj[n, 2, 1] * y + proj[n, 2, 2] * z
         if disp is not None:
             for n in range(N):
-                disp[n, 0] += dt * g[n, 0]
-                disp[n, 1] += dt * g[n, 1]
-                disp[n, 2] += dt * g[n, 2]
+                disp[n, 0] += dt * cur[n, 0]
+                disp[n, 1] += dt * cur[n, 1]
+                disp[n, 2] += dt * cur[n, 2]
+        last = step == n_steps - 1
+        if not last:
+            for n in range(N):
+                nxt[n, 0] = 0.0
+                nxt[n, 1] = 0.0
+                nxt[n, 2] = 0.0
         for f in range(M):
-            face_stress_step(faces, W, stress, g, dt, f)
+            face_stress_step(faces, W, stress, cur, dt, f)
             if rate is not None:
                 stress[f, 0] += dt * rate[f, 0]
                 stress[f, 1] += dt * rate[f, 1]
                 stress[f, 2] += dt * rate[f, 2]
+            if not last:
+                face_forces(faces, W, stress, f, nxt)
+        if not last:
+            cur, nxt = nxt, cur
+    if n_steps > 0 and cur is not g:  # g holds the last step's forces (the contract)
+        g[:N] = cur[:N]
+
+
+@nb.njit(cache=True, fastmath=True, inline="always")
+def face_forces(faces, W, stress, f, out):
+    """``out[v] −= A F σ_f G_iᵀ`` for the corners (v, i) of face ``f`` (Eq. 1, one face of
+    :func:`nodal_forces`)."""
+    a = W[f, 12]
+    s11 = stress[f, 0]
+    s22 = stress[f, 1]
+    s12 = stress[f, 2]
+    for i in range(3):
+        gi0 = W[f, 2 * i]
+        gi1 = W[f, 2 * i + 1]
+        w0 = s11 * gi0 + s12 * gi1
+        w1 = s12 * gi0 + s22 * gi1
+        v = faces[f, i]
+        out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
+        out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
+        out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
 
 
 @nb.njit(cache=True)
