@@ -58,6 +58,7 @@ import numpy as np
 
 from . import relax, separation
 from .active import LocalRelaxation
+from .chebyshev import DAMPING, ChebyshevRelaxation
 from .constraints import Projectors
 from .crack import CrackPolicy, crack_node
 from .fields.base import StressField
@@ -67,12 +68,13 @@ from .periodic import min_image
 
 OPEN_BOUNDARIES = ("free", "symmetric")
 # Default of SimParams.active_tol: the global kernels.  Measured on the issue-13 mud setup
-# (tools/compare_local.py, tools/bench_sim.py --scale), local relaxation at 0.01 costs
+# (tools/compare_modes.py, tools/bench_sim.py --scale), local relaxation at 0.01 costs
 # as much CPU per event as the global loop or more (relief zones stay active, see
 # docs/simulation.md) and shifts the T-junction share by ~5 points; a tolerance large
 # enough to pay (0.1) changes the pattern.  It stays opt-in until one is both.
 ACTIVE_TOL: float | None = None
 FIXED_HOLDS = ("all", "along")
+INTEGRATORS = ("euler", "chebyshev")
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,14 @@ class SimParams:
         the global steps (bit for bit where every node has a force, to rounding
         otherwise; the same crack record); None (the default) runs the global kernels
         themselves.  Passes with a stress rate or a ``bond_length`` always run globally.
+    integrator : how the global relaxation integrates each interval: ``"euler"`` (the
+        paper: forward-Euler steps of Δt, :func:`sim.relax.relax_steps`) or
+        ``"chebyshev"`` (damped Runge–Kutta–Chebyshev steps over the same interval,
+        :mod:`sim.chebyshev`: about √n force evaluations for n Euler steps; a departure
+        in how the flow is integrated, not in the flow).  The local mode (``active_tol``)
+        always steps by Euler.
+    damping : ε of the Chebyshev steps (larger damps the element-scale stress modes
+        more per step and costs more evaluations).
     """
 
     toughness: float = 0.95
@@ -145,6 +155,8 @@ class SimParams:
     fixed_hold: str = "all"
     bond_length: float | None = None
     active_tol: float | None = ACTIVE_TOL
+    integrator: str = "euler"
+    damping: float = DAMPING
 
     def __post_init__(self):
         def need(ok: bool, name: str, what: str):
@@ -176,6 +188,8 @@ class SimParams:
              "bond_length", "None, or > 0 edge lengths with bonded = true")
         need(self.active_tol is None or (math.isfinite(self.active_tol) and self.active_tol >= 0),
              "active_tol", "None or a finite tolerance ≥ 0")
+        need(self.integrator in INTEGRATORS, "integrator", f"one of {list(INTEGRATORS)}")
+        need(math.isfinite(self.damping) and self.damping > 0, "damping", "a finite ε > 0")
 
     @property
     def policy(self) -> CrackPolicy:
@@ -214,6 +228,7 @@ class Simulation:
         self.n_events = 0
         self.n_passes = 0
         self.n_steps = 0
+        self.n_evaluations = 0  #: force evaluations of the relaxation (Euler: one per step)
         self.time = 0.0
         self.stop_reason = "not run"
         self._g = np.zeros((0, 3))
@@ -221,6 +236,7 @@ class Simulation:
         self._projectors = Projectors(False, False)
         self._anchor = 0.0  # substrate shear stiffness k of the pass (SimParams.bond_length)
         self._local: LocalRelaxation | None = None
+        self._cheb: ChebyshevRelaxation | None = None
         self._sep_threshold = -math.inf  # local v⁺ are exact above this (sim.active)
 
     # -- kernels on the live arrays
@@ -243,8 +259,11 @@ class Simulation:
         state and the projectors."""
         m = self.mesh
         if m.changed_vertices:
+            verts = np.fromiter(m.changed_vertices, np.int64)
             if self._local is not None:
-                self._local.mesh_changed(np.fromiter(m.changed_vertices, np.int64))
+                self._local.mesh_changed(verts)
+            if self._cheb is not None:
+                self._cheb.mesh_changed(verts)
             self._projectors.update(m)
             m.changed_vertices.clear()
 
@@ -254,6 +273,9 @@ class Simulation:
         if self._local is not None:
             self._sync()
             return self._local.bound(self._zeroed())
+        if self._cheb is not None:
+            self._sync()
+            return self._cheb.bound(self._zeroed())
         return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
@@ -266,6 +288,15 @@ class Simulation:
             self._sync()
             self._local.relax(n_steps, dt, self._zeroed(), self._projectors.update(m),
                               m.displacement)
+            self.n_evaluations += n_steps
+            self.n_steps += n_steps
+            self.time += n_steps * dt
+            return
+        if self._cheb is not None:
+            self._sync()
+            self.n_evaluations += self._cheb.relax(
+                n_steps, dt, self._zeroed(), self._projectors.update(m), m.displacement,
+                m.rate if with_rate else None, self._anchor)
             self.n_steps += n_steps
             self.time += n_steps * dt
             return
@@ -274,6 +305,7 @@ class Simulation:
         relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
                           n_steps, m.rate if with_rate else None, self._g, m.displacement,
                           self._projectors.update(m), self._anchor)
+        self.n_evaluations += n_steps
         self.n_steps += n_steps
         self.time += n_steps * dt
 
@@ -346,11 +378,14 @@ class Simulation:
         dt = self._dt0 = self._dt(params.dt_safety)
         self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
         self._local = None
+        self._cheb = None
         # a rate changes every element each step, and the substrate anchor of a bonded
         # layer (bond_length) is not in the local kernels: both run globally
         if params.active_tol is not None and not with_rate and not self._anchor:
             self._local = LocalRelaxation(m, params.active_tol, _stress_scale(m, params))
             self._sep_threshold = -math.inf
+        elif params.integrator == "chebyshev":
+            self._cheb = ChebyshevRelaxation(m, params.damping)
         t_event = params.relax_time_per_event * ratio
         t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
         self._steps_left = params.max_relax_steps

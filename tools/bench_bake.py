@@ -55,6 +55,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-tile", action="store_true", help="skip the tileable material")
     ap.add_argument("--large", action="store_true", help="4096² at ~300k simulation triangles")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="preset override of the tile bake (e.g. sim.integrator=chebyshev)")
     a = ap.parse_args(argv)
     passes = [Pass(SimParams(), (UniformShrinkage(1.0, jitter=0.05),))]
     mesh = bumpy_sphere()
@@ -85,11 +87,11 @@ def main(argv=None) -> int:
     print(f"sim_triangles: {res.sim.faces.shape[0]}")
     print(f"crack_events: {res.sim.n_events}")
     if not a.no_tile:
-        bench_tile(a.quick)
+        bench_tile(a.quick, a.set)
     return 0
 
 
-def bench_tile(quick: bool) -> None:
+def bench_tile(quick: bool, extra: list[str] = ()) -> None:
     """The tileable-material figures (module notes)."""
     from baker.app.api import bake_asset, write_asset
 
@@ -99,6 +101,7 @@ def bench_tile(quick: bool) -> None:
         write_asset(warm, Path(tmp) / "warm")
         over = ["tile.resolution=256", "tile.triangles=2000"] if quick else \
             ["tile.resolution=2048", "tile.triangles=80000"]
+        over = over + list(extra)
         t0 = time.perf_counter()
         baked = bake_asset(None, "mud", seed=1, tile=True, overrides=over)
         t1 = time.perf_counter()

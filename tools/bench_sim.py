@@ -34,8 +34,9 @@ that its peak RSS is its own: ``mud_<T>_sim_s``, ``mud_<T>_events``,
 ``per_event_ms_<T>``, ``mud_<T>_rss_mb`` (and ``mud_<T>_cpu_s_<n>t``, the process's
 CPU time: on a shared machine it is disturbed less than the wall time) for T = 19,602,
 304,200 (and 999,698 ≈ 1M, printed as ``mud_1000000_…``), with 1 and 2 numba threads (``…_1t`` / ``…_2t``; the
-unsuffixed figure is the better of the two), in the default mode
-(``SimParams.active_tol``; ``--tol none`` for the global kernels).
+unsuffixed figure is the better of the two), with the default ``SimParams`` or the
+overrides of ``--mode`` (``--mode integrator=chebyshev``; ``--tol T`` for
+``active_tol=T``); ``mud_<T>_evaluations`` counts the relaxation's force evaluations.
 """
 
 from __future__ import annotations
@@ -231,15 +232,28 @@ def materials(scale: int) -> dict[str, float]:
     return out
 
 
-def scale_run(cells: int, threads: int, tol: str) -> dict:
+def parse_mode(spec: str) -> dict:
+    """``"integrator=chebyshev,active_tol=0.01"`` → SimParams overrides."""
+    out: dict = {}
+    for item in filter(None, spec.split(",")):
+        key, _, value = item.partition("=")
+        if key not in SimParams.__dataclass_fields__ or not value:
+            raise SystemExit(f"--mode {spec!r}: expected key=value with a SimParams field")
+        try:
+            out[key] = None if value == "none" else float(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def scale_run(cells: int, threads: int, mode: str) -> dict:
     """One issue-13 run in this process (called in a subprocess by :func:`scaling`)."""
     import resource
 
     import numba
 
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # env may cap it
-    kw = {} if tol == "default" else {"active_tol": None if tol == "none" else float(tol)}
-    params = SimParams(alpha=0.85, toughness=0.95, **kw)
+    params = SimParams(alpha=0.85, toughness=0.95, **parse_mode(mode))
     field = [UniformShrinkage(1.0, jitter=0.05)]
     Simulation(CrackMesh(*primitives.plane(6, rng=1)), 1).run(params, field)  # JIT
     mesh = CrackMesh(*primitives.plane(cells, rng=1))
@@ -248,13 +262,13 @@ def scale_run(cells: int, threads: int, tol: str) -> dict:
     sim.run(params, field)
     dt = time.perf_counter() - t
     return {"sim_s": dt, "cpu_s": time.process_time() - c, "events": sim.n_events,
-            "steps": sim.n_steps,
+            "steps": sim.n_steps, "evaluations": sim.n_evaluations,
             "per_event_ms": 1e3 * dt / max(sim.n_events, 1),
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-            "tol": params.active_tol}
+            "mode": mode}
 
 
-def scaling(large: bool, tol: str, quick: bool = False) -> dict[str, float]:
+def scaling(large: bool, mode: str, quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
     sizes = [8] if quick else [99, 390] + ([707] if large else [])
     for cells in sizes:
@@ -262,13 +276,13 @@ def scaling(large: bool, tol: str, quick: bool = False) -> dict[str, float]:
         name = 1000000 if cells == 707 else T
         best = None
         for threads in (1, 2):
-            cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), tol]
+            cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), mode]
             done = subprocess.run(cmd, capture_output=True, text=True, check=False)
             if done.returncode != 0:
                 raise RuntimeError(f"scaling run {cells} cells, {threads} threads failed:\n"
                                    f"{done.stderr[-3000:]}")
             r = json.loads(done.stdout.strip().splitlines()[-1])
-            for k in ("sim_s", "cpu_s", "events", "per_event_ms", "rss_mb"):
+            for k in ("sim_s", "cpu_s", "events", "evaluations", "per_event_ms", "rss_mb"):
                 key = f"per_event_ms_{name}" if k == "per_event_ms" else f"mud_{name}_{k}"
                 out[f"{key}_{threads}t"] = r[k]
             if best is None or r["sim_s"] < best["sim_s"]:
@@ -292,11 +306,15 @@ def main(argv=None) -> int:
                     help="also the issue-13 scaling runs at 19,602 and 304,200 triangles")
     ap.add_argument("--large", action="store_true", help="with --scale: also ~1M triangles")
     ap.add_argument("--only-scale", action="store_true", help="only the scaling runs")
-    ap.add_argument("--tol", default="default",
-                    help="active_tol of the scaling runs: default, none (global) or a number")
+    ap.add_argument("--mode", default="",
+                    help="SimParams overrides of the scaling runs, e.g. integrator=chebyshev")
+    ap.add_argument("--tol", default=None,
+                    help="shorthand for --mode active_tol=TOL (none: the global kernels)")
     a = ap.parse_args(argv)
+    if a.tol is not None:
+        a.mode = ",".join(filter(None, [a.mode, f"active_tol={a.tol}"]))
     if a.only_scale:
-        for name, value in scaling(a.large, a.tol, a.quick).items():
+        for name, value in scaling(a.large, a.mode, a.quick).items():
             print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
         return 0
     kcells, mcells = (20, 12) if a.quick else (194, 99)  # 194 → 75,272; 99 → 19,602
@@ -308,7 +326,7 @@ def main(argv=None) -> int:
         materials(8)  # warm-up of every field's and post-process's kernels
         figures.update(materials(8 if a.quick else 1))
     if a.scale:
-        figures.update(scaling(a.large, a.tol, a.quick))
+        figures.update(scaling(a.large, a.mode, a.quick))
     for name, value in figures.items():
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
     return 0

@@ -32,6 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, network, primitives  # noqa: E402
 
+from bench_sim import parse_mode  # noqa: E402  (tools/ is the script's folder)
+
 STATS = ("length", "tortuosity", "t_share", "m2", "m4", "m6")
 
 
@@ -44,21 +46,6 @@ def network_stats(res, edge_length: float) -> dict[str, float]:
     ang = network.junction_angles(pts, e, reach=3.0 * edge_length)
     return {"length": float(L.sum()), "tortuosity": network.tortuosity(pts, ch),
             "t_share": network.t_junction_share(ang), "m2": mom[2], "m4": mom[4], "m6": mom[6]}
-
-
-def parse_mode(spec: str) -> dict:
-    """``"integrator=chebyshev,damping=2"`` → SimParams overrides (numbers as floats)."""
-    out: dict = {}
-    for item in filter(None, spec.split(",")):
-        key, _, value = item.partition("=")
-        if key not in SimParams.__dataclass_fields__ or not value:
-            raise SystemExit(f"--mode {spec!r}: expected key=value with a SimParams field, "
-                             f"got {item!r}")
-        try:
-            out[key] = None if value == "none" else float(value)
-        except ValueError:
-            out[key] = value
-    return out
 
 
 def mode_name(spec: str) -> str:

@@ -210,7 +210,7 @@ def test_deterministic_and_identical_across_thread_counts():
 
 def test_local_statistics_match_global_pooled_over_seeds():
     """active_tol = 0.01 against the global kernels on ~5k triangles, three seeds
-    pooled: crack length and events within a few per cent (tools/compare_local.py
+    pooled: crack length and events within a few per cent (tools/compare_modes.py
     measures the full issue-13 comparison at 19,602 and 304,200 triangles).  One thread:
     the results do not depend on it (tested above) and it is faster on a shared machine."""
     before = numba.get_num_threads()

@@ -32,7 +32,7 @@ def test_every_tool_has_a_smoke_test():
     assert {p.name for p in TOOLS.glob("*.py")} == {
         "bench_sim.py", "bench_bake.py", "bench_flatness.py", "bench_large.py",
         "bench_raster.py", "bench_rounds.py", "bench_tiers.py", "claims.py", "corpus.py",
-        "compare_local.py", "gallery.py", "make_preset_images.py", "tile_seams.py",
+        "compare_modes.py", "gallery.py", "make_preset_images.py", "tile_seams.py",
         "bench_batch.py"}, \
         "a new tool needs a smoke test here"
 
@@ -55,10 +55,14 @@ def test_bench_sim_scaling_quick():
         assert float(f[f"mud_{k}_rss_mb_1t"]) > 10 and f"mud_{k}_sim_s_2t" in f
 
 
-def test_compare_local_quick():
-    f = figures(run("compare_local.py", "--quick"))
-    assert float(f["global_288_mean_length"]) > 0
-    assert abs(float(f["tol0p01_288_vs_global_length_rel"])) < 1
+def test_compare_modes_quick():
+    f = figures(run("compare_modes.py", "--quick", "--mode", "integrator=chebyshev",
+                    "active_tol=0.01"))
+    assert float(f["euler_288_mean_length"]) > 0
+    assert abs(float(f["integratorchebyshev_288_vs_euler_length_rel"])) < 1
+    assert abs(float(f["active_tol0p01_288_vs_euler_length_rel"])) < 1
+    assert (float(f["integratorchebyshev_288_mean_evaluations"])
+            <= float(f["integratorchebyshev_288_mean_euler_steps"]))
 
 
 def test_bench_bake_quick():
