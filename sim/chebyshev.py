@@ -50,6 +50,9 @@ from .relax import relax_steps
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
 MAX_STAGES = 40  #: stages per RKC step at most
+#: RKC is used when (stages + 1) per step ≤ this × the Euler steps it replaces: a stage
+#: costs ~1.2× an Euler step of the fused kernel, and each step starts with a force pass
+RKC_GAIN = 0.75
 
 
 # ------------------------------------------------------------------ coefficients
@@ -95,8 +98,8 @@ def stability_bound(s: int, eps: float = DAMPING) -> float:
 def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
     """Split an interval of ``n_steps`` Euler steps into RKC steps.
 
-    Returns ``[(fraction of the interval, stages), …]``: Euler steps ``(1/n, 1)`` when
-    that is as cheap, else the fewest RKC steps of at most :data:`MAX_STAGES` stages with
+    Returns ``[(fraction of the interval, stages), …]``: Euler steps ``(1/n, 1)`` unless RKC
+    saves a quarter of the work (:data:`RKC_GAIN`), else the fewest RKC steps of at most :data:`MAX_STAGES` stages with
     ``β(s) ≥ 2 n_steps / n_rkc`` (``h λ_max`` in units where the Euler step is 2).
     """
     if n_steps <= 0:
@@ -109,7 +112,7 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
     s = 2
     while stability_bound(s, eps) < per:
         s += 1
-    if n_rkc * s >= n_steps:
+    if n_rkc * (s + 1) > RKC_GAIN * n_steps:  # a stage and a step's start cost more than a step
         return [(1.0 / n_steps, 1)] * n_steps
     return [(1.0 / n_rkc, s)] * n_rkc
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, primitives, relax
-from sim.chebyshev import (DAMPING, EULER_MAX, MAX_STAGES, ChebyshevRelaxation, coefficients,
+from sim.chebyshev import (DAMPING, EULER_MAX, MAX_STAGES, RKC_GAIN, ChebyshevRelaxation, coefficients,
                            _chebyshev_values, plan, stability_bound)
 from sim.constraints import Projectors
 
@@ -49,6 +49,8 @@ def test_plan_covers_the_interval(n):
     assert sum(f for f, _ in steps) == pytest.approx(1.0)
     stages = sum(s for _, s in steps)
     assert stages <= n  # never more evaluations than Euler
+    if stages < n:
+        assert stages + len(steps) <= RKC_GAIN * n  # and RKC only where it saves work
     for frac, s in steps:
         need = 2.0 * n * frac  # h λ_max with the Euler step at 2
         assert (s == 1 and need <= 2.0 + 1e-9) or stability_bound(s) >= need - 1e-9
