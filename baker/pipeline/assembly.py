@@ -42,10 +42,12 @@ from .settings import BakeSettings
 
 @dataclass(frozen=True)
 class Drawable:
-    """Unshared triangles to rasterise: ``uv`` (3T, 2), ``attributes`` (3T, C) float32."""
+    """Unshared triangles to rasterise: ``uv`` (3T, 2), ``attributes`` (3T, C) float32,
+    and ``l_face`` (T,) the L face each triangle is drawn through (its chart owns it)."""
 
     uv: np.ndarray
     attributes: np.ndarray
+    l_face: np.ndarray
 
     @property
     def faces(self) -> np.ndarray:
@@ -140,12 +142,15 @@ def surface_and_walls(L: OutputMesh, res: SimResult, surface_positions: np.ndarr
     attr[:, :, CH_DETAIL] = detail
     attr[:, :, CH_CELL] = cells[:, None]
     uvs, attrs = [uv.reshape(-1, 2)], [attr.reshape(-1, N_CHANNELS)]
+    l_face = [np.asarray(lf, np.int64)]
     if walls is not None and walls.faces.shape[0]:
-        wuv, wat = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells,
-                          normal_sign, (flat, smooth), period)
+        wuv, wat, wside = _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm,
+                                 cells, normal_sign, (flat, smooth), period)
         uvs.append(wuv)
         attrs.append(wat)
-    return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32))
+        l_face.append(np.asarray(lf, np.int64)[wside])
+    return Drawable(np.concatenate(uvs), np.concatenate(attrs).astype(np.float32),
+                    np.concatenate(l_face))
 
 
 def minimum_image(d: np.ndarray, period: tuple[float, float] | None) -> np.ndarray:
@@ -237,7 +242,8 @@ def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, 
     """UVs and attributes of wall triangles, each mapped through the surface face on its
     side of the crack: rims at that face's displaced corner UVs, bottoms at its original
     (crack-line) UVs; their normals rotated with that face's corner from S's flat normal
-    onto the smooth one (``base`` = (flat, smooth), (M, 3, 3) each)."""
+    onto the smooth one (``base`` = (flat, smooth), (M, 3, 3) each).  Returns UVs (3W, 2),
+    attributes (3W, C) and the surface face of each wall triangle (W,)."""
     sf = side_faces(res)
     f = sf[walls.face_edge, walls.face_side]  # (W,)
     keep = f >= 0
@@ -266,7 +272,7 @@ def _walls(res, walls, uv0, uv, Tn, Bn, Nn, curl_height, age_norm, cells, sign, 
     wat[..., CH_CURL] = np.where(rim, curl_height[np.maximum(src, 0)], 0.0)
     wat[..., CH_AGE] = age_norm[edge][:, None]
     wat[..., CH_CELL] = cells[f][:, None]
-    return wuv.reshape(-1, 2), wat.reshape(-1, N_CHANNELS)
+    return wuv.reshape(-1, 2), wat.reshape(-1, N_CHANNELS), f
 
 
 def crack_ages(res: SimResult) -> np.ndarray:
@@ -282,22 +288,28 @@ def crack_ages(res: SimResult) -> np.ndarray:
     return res.crack_time / t_max if t_max > 0 else np.zeros_like(res.crack_time)
 
 
-def crack_lines(L: OutputMesh, res: SimResult, settings: BakeSettings) -> raster.Raster:
+def crack_lines(L: OutputMesh, res: SimResult, settings: BakeSettings,
+                charts: np.ndarray | None = None, prior: np.ndarray | None = None
+                ) -> raster.Raster:
     """Thin anti-aliased crack lines (§5, glaze) drawn in UV space, ``line_width_px``
-    texels wide: the coverage, and each line's normalised birth time as its value."""
-    pts, idx, age = crack_line_segments(L, res)
+    texels wide: the coverage, and each line's normalised birth time as its value.
+    With ``charts`` (a chart per L face) and ``prior`` (the texels' owners) a line enters
+    only its own chart's texels."""
+    pts, idx, age, face = crack_line_segments(L, res, with_faces=True)
+    owner = None if charts is None else charts[res.face_param[face]]
     return raster.rasterize_line_values(pts, idx, age, settings.resolution,
                                         settings.line_width_px,
-                                        supersample=settings.supersample)
+                                        supersample=settings.supersample, owner=owner,
+                                        prior=None if charts is None else prior)
 
 
-def crack_line_segments(L: OutputMesh, res: SimResult
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def crack_line_segments(L: OutputMesh, res: SimResult, *, with_faces: bool = False):
     """The crack edges as UV segments: (2S, 2) end points (each segment's UVs taken in one
-    face that holds it), (S, 2) indices and (S, 1) normalised birth times."""
+    face that holds it), (S, 2) indices and (S, 1) normalised birth times; with
+    ``with_faces`` also (S,) the S face each segment was taken in."""
     faces = res.faces
     uv0 = np.einsum("mkj,mjd->mkd", res.corner_bary, L.uv[L.atlas_faces[res.face_param]])
-    seg_uv, seg_edge = [], []
+    seg_uv, seg_edge, seg_face = [], [], []
     lookup: dict[tuple[int, int], tuple[int, int, int]] = {}
     for f, tri in enumerate(faces.tolist()):
         for k in range(3):
@@ -310,7 +322,10 @@ def crack_line_segments(L: OutputMesh, res: SimResult
         f, i, j = hit
         seg_uv.append((uv0[f, i], uv0[f, j]) if (a, b) in lookup else (uv0[f, j], uv0[f, i]))
         seg_edge.append(e)
+        seg_face.append(f)
     pts = np.asarray(seg_uv, np.float64).reshape(-1, 2)
     idx = np.arange(pts.shape[0], dtype=np.int64).reshape(-1, 2)
     age = crack_ages(res)[np.asarray(seg_edge, np.int64)][:, None]
+    if with_faces:
+        return pts, idx, age, np.asarray(seg_face, np.int64)
     return pts, idx, age

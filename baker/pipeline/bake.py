@@ -26,6 +26,7 @@ from sim import SimResult
 
 from . import pad, raster
 from .assembly import crack_lines, surface_and_walls
+from .charts import chart_owners, uv_charts
 from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
 from .material_transfer import InputMaps, transfer_material
@@ -64,6 +65,9 @@ class BakeResult:
         maps are of the tile, ``sim`` lives on a flat torus, ``L`` is the 2 × 2 material
         sample), None for an asset.
     meters_per_unit : the input's unit in metres (glTF: 1.0), None when unknown.
+    charts : (R, R) int64 the UV chart of L owning each texel (−1: none;
+        :mod:`baker.pipeline.charts`): every covered or padded texel holds only its
+        chart's values.  None for a tileable material.
     """
 
     name: str
@@ -79,6 +83,7 @@ class BakeResult:
     material: InputMaps | None = None
     period: tuple[float, float] | None = None
     meters_per_unit: float | None = None
+    charts: np.ndarray | None = None
 
 
 def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
@@ -135,11 +140,18 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
                              sign, smooth)
     timings["assemble"] = time.perf_counter() - t
     t = time.perf_counter()
+    # one owner per texel: L's chart there (by L's own triangles), so charts closer than a
+    # texel (an input's own UVs) never share one, and S drawn past its chart's border
+    # (widening) cannot take another chart's texels
+    charts = uv_charts(L.atlas_faces, L.uv, L.vmapping)
+    prior = chart_owners(L.atlas_faces, L.uv, charts, settings.resolution,
+                         settings.supersample)
     ras = raster.rasterize(draw.uv, draw.attributes, draw.faces, settings.resolution,
-                           supersample=settings.supersample)
-    vals, cov = ras.values, ras.coverage
+                           supersample=settings.supersample, owner=charts[draw.l_face],
+                           prior=prior)
+    vals, cov, owner = ras.values, ras.coverage, ras.owner
     if settings.mask_mode == "lines" and res.crack_roots.shape[0]:
-        lines = crack_lines(L, res, settings)
+        lines = crack_lines(L, res, settings, charts, owner)
         vals[..., CH_MASK] = lines.coverage
         vals[..., CH_AGE] = lines.coverage * lines.values[..., 0]  # as walls: × coverage
     timings["rasterize"] = time.perf_counter() - t
@@ -148,7 +160,7 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     neutral[CH_NZ] = 1.0
     # padding that copies the border (bilinear footprint) but not the cracks along it
     vals = pad.dilate_crack_free(vals, cov, settings.padding, vals[..., CH_MASK],
-                                 background=neutral)
+                                 background=neutral, owner=owner)
     timings["pad"] = time.perf_counter() - t
     stage("maps")
     t = time.perf_counter()
@@ -161,4 +173,21 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
         timings["material"] = time.perf_counter() - t
     return BakeResult(name or mesh.name, L, res, maps, cov, cracked.openings, settings,
                       dict(mesh.repairs), tuple(warnings), timings, material,
-                      meters_per_unit=mesh.meters_per_unit)
+                      meters_per_unit=mesh.meters_per_unit,
+                      charts=_padded_owner(owner, cov, settings.padding))
+
+
+def _padded_owner(owner: np.ndarray, coverage: np.ndarray, padding: float) -> np.ndarray:
+    """The chart of every texel the maps hold a chart's values in: the owner, and in the
+    padding the chart it was filled from (:func:`pad.dilate_crack_free`'s rule); −1
+    beyond it."""
+    from scipy import ndimage
+
+    empty = coverage <= 0
+    if not (~empty).any():
+        return np.full(owner.shape, -1, np.int64)
+    d, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
+    out = np.where(owner >= 0, owner, owner[iy, ix])
+    out[~empty] = owner[~empty]
+    out[empty & (d > padding)] = -1
+    return out

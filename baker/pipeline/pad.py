@@ -97,7 +97,7 @@ FOOTPRINT_PX = 2.0
 
 
 def dilate_crack_free(values, coverage, padding_px: float, crack, *, background=None,
-                      footprint_px: float = FOOTPRINT_PX) -> np.ndarray:
+                      footprint_px: float = FOOTPRINT_PX, owner=None) -> np.ndarray:
     """Edge padding that does not smear cracks into the padding.
 
     Empty texels within ``footprint_px`` of an island (what bilinear sampling at its
@@ -113,6 +113,12 @@ def dilate_crack_free(values, coverage, padding_px: float, crack, *, background=
     values, coverage, padding_px, background : as for :func:`dilate`.
     crack : (H, W) crack coverage of the covered texels (the crack mask).
     footprint_px : padding copied as is (default :data:`FOOTPRINT_PX`).
+    owner : (H, W) int, optional
+        The chart owning each texel (−1: none; :attr:`baker.pipeline.raster.Raster.owner`).
+        An empty texel then belongs to its owner, or where it has none to the chart of
+        its nearest covered texel, and is filled only from that chart's texels (the
+        nearest of them, or the nearest crack-free one beyond the footprint): padding
+        never copies one chart into another's texels, however close the charts lie.
 
     Returns
     -------
@@ -122,6 +128,9 @@ def dilate_crack_free(values, coverage, padding_px: float, crack, *, background=
 
     values = np.asarray(values)
     coverage = np.asarray(coverage)
+    if owner is not None:
+        return _dilate_owned(values, coverage, padding_px, np.asarray(crack),
+                             np.asarray(owner, np.int64), background, footprint_px)
     near = dilate(values, coverage, min(footprint_px, padding_px), background=None)
     empty = coverage <= 0
     clean = ~empty & (np.asarray(crack) <= 0)
@@ -135,3 +144,73 @@ def dilate_crack_free(values, coverage, padding_px: float, crack, *, background=
     if background is not None:
         out[empty & (d_any > padding_px)] = background
     return out
+
+
+def _dilate_owned(values, coverage, padding_px, crack, owner, background, footprint_px):
+    """:func:`dilate_crack_free` with a chart per texel (see its ``owner``)."""
+    from scipy import ndimage
+
+    if owner.shape != coverage.shape:
+        raise ValueError(f"owner: expected shape {coverage.shape} to match coverage, "
+                         f"got {owner.shape}")
+    out = values.copy()
+    covered = coverage > 0
+    empty = ~covered
+    if not empty.any() or not covered.any():
+        return out
+    d_any, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
+    chart = np.where(owner >= 0, owner, owner[iy, ix])  # every texel's chart
+    chart[covered] = owner[covered]
+    zone = empty & (d_any <= padding_px)
+    near = zone & (d_any <= min(footprint_px, padding_px))
+    far = zone & ~near
+    clean = covered & (crack <= 0)
+    for where, source in ((near, covered), (far, clean)):
+        if not where.any():
+            continue
+        sy, sx = _nearest_in_chart(source, chart, where)
+        got = sy >= 0
+        t = np.flatnonzero(where.ravel())
+        out.reshape(-1, *out.shape[2:])[t[got]] = values[sy[got], sx[got]]
+        if (~got).any():  # a chart with no crack-free texel: its nearest texel at all
+            ny, nx = _nearest_in_chart(covered, chart, _mask_of(t[~got], where.shape))
+            out.reshape(-1, *out.shape[2:])[t[~got]] = values[ny, nx]
+    if background is not None:
+        out[empty & (d_any > padding_px)] = background
+    return out
+
+
+def _mask_of(flat_idx, shape):
+    m = np.zeros(shape, bool)
+    m.ravel()[flat_idx] = True
+    return m
+
+
+def _nearest_in_chart(source, chart, targets):
+    """For each target texel (row-major order), the nearest ``source`` texel of its own
+    ``chart`` (rows, cols; −1 where the chart has none).  One global distance transform,
+    then only the charts whose targets it answered with another chart's texel again, each
+    within its own bounding box."""
+    from scipy import ndimage
+
+    t = np.flatnonzero(targets.ravel())
+    if not source.any():
+        return np.full(t.size, -1), np.full(t.size, -1)
+    ty, tx = np.unravel_index(t, targets.shape)
+    _, (iy, ix) = ndimage.distance_transform_edt(~source, return_indices=True)
+    sy, sx = iy[ty, tx].copy(), ix[ty, tx].copy()
+    want = chart[ty, tx]
+    wrong = chart[sy, sx] != want
+    for c in np.unique(want[wrong]):
+        sel = np.flatnonzero(wrong & (want == c))
+        own = source & (chart == c)
+        if not own.any():
+            sy[sel] = sx[sel] = -1
+            continue
+        oy, ox = np.nonzero(own)
+        r0, r1 = min(oy.min(), ty[sel].min()), max(oy.max(), ty[sel].max()) + 1
+        c0, c1 = min(ox.min(), tx[sel].min()), max(ox.max(), tx[sel].max()) + 1
+        _, (by, bx) = ndimage.distance_transform_edt(~own[r0:r1, c0:c1], return_indices=True)
+        sy[sel] = by[ty[sel] - r0, tx[sel] - c0] + r0
+        sx[sel] = bx[ty[sel] - r0, tx[sel] - c0] + c0
+    return sy, sx

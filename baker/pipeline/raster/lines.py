@@ -89,11 +89,12 @@ def rasterize_lines(uv, segments, resolution, width_px: float, *, supersample: i
 
 def rasterize_line_values(uv, segments, values, resolution, width_px: float, *,
                           supersample: int = 4, caps: str = "round",
-                          tile_size: int | None = None) -> Raster:
+                          tile_size: int | None = None, owner=None, prior=None) -> Raster:
     """:func:`rasterize_lines` with a value per segment: ``values`` (S, C) float; returns
     the :class:`~baker.pipeline.raster.triangles.Raster` (the mean value over each
     texel's covered samples, and the coverage).  A round cap at a point shared by
-    several segments carries the first one's value."""
+    several segments carries the first one's value.  ``owner`` (S,) and ``prior``: as for
+    :func:`rasterize`, per segment (a line of one chart does not enter another's texels)."""
     uv = check_uv(uv)
     segments = check_index(segments, uv.shape[0], 2, "segments")
     values = np.asarray(values, np.float32)
@@ -106,13 +107,25 @@ def rasterize_line_values(uv, segments, values, resolution, width_px: float, *,
     if caps not in ("round", "square", "butt"):
         raise ValueError(f"caps: expected 'round', 'square' or 'butt', got {caps!r}")
     scale = np.array([w, h], np.float64)
-    tris, owner = _line_triangles(uv * scale, segments, float(width_px), caps)
+    tris, owner_idx = _line_triangles(uv * scale, segments, float(width_px), caps)
+    seg_owner = None
+    if owner is not None:
+        seg_owner = np.asarray(owner)
+        if seg_owner.shape != (segments.shape[0],):
+            raise ValueError(f"owner: expected ({segments.shape[0]},) ids, one per segment, "
+                             f"got shape {seg_owner.shape}")
     if tris.shape[0] == 0:
         check_supersample(supersample)
+        own = None
+        if seg_owner is not None:
+            own = np.full((h, w), -1, np.int64) if prior is None else \
+                np.asarray(prior, np.int64).copy()
         return Raster(np.zeros((h, w, values.shape[1]), np.float32),
-                      np.zeros((h, w), np.float32))
+                      np.zeros((h, w), np.float32), own)
     tri_uv = (tris / scale).reshape(-1, 2)
-    attrs = np.repeat(values[owner], 3, axis=0)
+    attrs = np.repeat(values[owner_idx], 3, axis=0)
     tri_faces = np.arange(tri_uv.shape[0], dtype=np.int64).reshape(-1, 3)
     return rasterize(tri_uv, attrs, tri_faces, (h, w), supersample=supersample,
-                     tile_size=tile_size)
+                     tile_size=tile_size,
+                     owner=None if seg_owner is None else seg_owner[owner_idx],
+                     prior=prior)

@@ -33,11 +33,16 @@ class Raster:
         (H, W, C) float32: per texel, the mean of the attribute over the covered samples
         (coverage-weighted average; no background enters it).  0 where ``coverage == 0``.
     coverage : numpy.ndarray
-        (H, W) float32 in [0, 1]: the fraction of the texel's ``s × s`` samples covered.
+        (H, W) float32 in [0, 1]: the fraction of the texel's ``s × s`` samples covered
+        (with ``owner``: covered by the texel's owner).
+    owner : numpy.ndarray or None
+        (H, W) int64: the owner id of each texel (−1: none), when :func:`rasterize` was
+        given per-face owners; else None.
     """
 
     values: np.ndarray
     coverage: np.ndarray
+    owner: np.ndarray | None = None
 
 
 # --------------------------------------------------------------------------- validation
@@ -119,13 +124,14 @@ def _conservative_corners(p: np.ndarray) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def _face_data(uv, attributes, faces, size_samples, snap, conservative):
+def _face_data(uv, attributes, faces, size_samples, snap, conservative, owner=None):
     """Vertex buffer data (3 F, floats) for the non-degenerate faces and their sample bboxes.
 
     Returns (data float32 (F, 3, n), lo (F, 2), hi (F, 2)) where lo/hi bound the drawn
-    triangle in global sample units.
+    triangle in global sample units.  ``owner`` (M,): a per-face value appended as the
+    last channel (constant over the face, so every sample carries it exactly).
     """
-    channels = attributes.shape[1]
+    channels = attributes.shape[1] + (owner is not None)
     groups = (channels + 3) // 4
     p = uv[faces] * np.asarray(size_samples, np.float64)          # (M, 3, 2) samples
     p = np.round(p * snap) / snap
@@ -143,6 +149,8 @@ def _face_data(uv, attributes, faces, size_samples, snap, conservative):
     else:
         drawn = p
     a = attributes.astype(np.float64)[f]                          # (M, 3, C)
+    if owner is not None:
+        a = np.concatenate([a, np.repeat(owner[keep][:, None, None], 3, axis=1)], axis=2)
 
     def grouped(vals):  # (M, C) → (M, groups, 4), zero-padded
         out = np.zeros((m, 4 * groups), np.float64)
@@ -168,8 +176,13 @@ def _attribute_names(channels: int, conservative: bool) -> list[str]:
 
 # --------------------------------------------------------------------------- rasterize
 
+#: Owner ids travel as float32 samples: exact below 2**24.
+MAX_OWNER = 1 << 24
+
+
 def rasterize(uv, attributes, faces, resolution, *, supersample: int = 1,
-              conservative: bool = False, tile_size: int | None = None) -> Raster:
+              conservative: bool = False, tile_size: int | None = None,
+              owner=None, prior=None) -> Raster:
     """Draw triangles at their UV positions and average per-vertex attributes per texel.
 
     Parameters
@@ -198,6 +211,15 @@ def rasterize(uv, attributes, faces, resolution, *, supersample: int = 1,
     tile_size : int, optional
         Edge of a rendering tile in output texels.  Default: ``2048 // s`` (2048² samples
         per tile).  Results do not depend on it.
+    owner : array_like, optional
+        (M,) int in [0, 2²⁴): an owner id per face (a UV chart).  Every texel then gets
+        one owner — ``prior``'s where that is ≥ 0, else the id of most of its covered
+        samples (ties: the smaller id) — and averages only its owner's samples, so no
+        texel mixes two owners' values; ``coverage`` is the owner's covered fraction and
+        :attr:`Raster.owner` the owner map.
+    prior : array_like, optional
+        (H, W) int owner decided beforehand (e.g. by the charts' own triangles), −1
+        where the samples decide; only with ``owner``.
 
     Returns
     -------
@@ -232,6 +254,12 @@ def rasterize(uv, attributes, faces, resolution, *, supersample: int = 1,
         raise ValueError("attributes: expected finite values, found NaN or inf")
     faces = check_index(faces, uv.shape[0], 3, "faces")
     h, w = resolution_hw(resolution)
+    owner, prior = _check_owner(owner, prior, faces.shape[0], (h, w))
+    if owner is not None:
+        if channels + 1 > MAX_CHANNELS:
+            raise ValueError(f"attributes: expected at most {MAX_CHANNELS - 1} channels with "
+                             f"owner, got {channels}")
+        channels += 1
     ss = check_supersample(supersample)
     if tile_size is None:
         tile = max(1, DEFAULT_TILE_SAMPLES // ss)
@@ -246,18 +274,57 @@ def rasterize(uv, attributes, faces, resolution, *, supersample: int = 1,
         tile = limit // ss
     values = np.zeros((h, w, channels), np.float32)
     coverage = np.zeros((h, w), np.float32)
+    if owner is not None:
+        values[..., -1] = prior  # tiles no face reaches keep their prior owner
+
+    def result():
+        if owner is None:
+            return Raster(values, coverage)
+        return Raster(np.ascontiguousarray(values[..., :-1]), coverage,
+                      values[..., -1].astype(np.int64))
+
     if faces.shape[0] == 0:
-        return Raster(values, coverage)
+        return result()
 
     snap = float(2 ** _snap_bits(ctx))
-    data, lo, hi = _face_data(uv, attributes, faces, (w * ss, h * ss), snap, conservative)
+    data, lo, hi = _face_data(uv, attributes, faces, (w * ss, h * ss), snap, conservative,
+                              owner)
     if data.shape[0] == 0:
-        return Raster(values, coverage)
-    _render_tiles(ctx, data, lo, hi, channels, conservative, (h, w), ss, tile, values, coverage)
-    return Raster(values, coverage)
+        return result()
+    _render_tiles(ctx, data, lo, hi, channels, conservative, (h, w), ss, tile, values, coverage,
+                  prior)
+    return result()
 
 
-def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, values, coverage):
+def _check_owner(owner, prior, n_faces: int, hw: tuple[int, int]):
+    """(owner (M,) float64 or None, prior (H, W) float32 or None), validated."""
+    if owner is None:
+        if prior is not None:
+            raise ValueError("prior: expected only together with owner")
+        return None, None
+    arr = np.asarray(owner)
+    if arr.shape != (n_faces,) or not (np.issubdtype(arr.dtype, np.integer) or arr.size == 0):
+        raise ValueError(f"owner: expected an ({n_faces},) int array (one id per face), got "
+                         f"shape {arr.shape} dtype {arr.dtype}")
+    if arr.size and (arr.min() < 0 or arr.max() >= MAX_OWNER):
+        raise ValueError(f"owner: expected ids in [0, {MAX_OWNER}), got "
+                         f"[{arr.min()}, {arr.max()}]")
+    if prior is None:
+        pri = np.full(hw, -1.0, np.float32)
+    else:
+        pri = np.asarray(prior)
+        if pri.shape != hw or not np.issubdtype(pri.dtype, np.integer):
+            raise ValueError(f"prior: expected an {hw} int array, got shape {pri.shape} "
+                             f"dtype {pri.dtype}")
+        if pri.size and (pri.min() < -1 or pri.max() >= MAX_OWNER):
+            raise ValueError(f"prior: expected ids in [-1, {MAX_OWNER}), got "
+                             f"[{pri.min()}, {pri.max()}]")
+        pri = pri.astype(np.float32)
+    return arr.astype(np.float64), pri
+
+
+def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, values, coverage,
+                  prior=None):
     import moderngl
 
     h, w = hw
@@ -286,9 +353,12 @@ def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, value
     tx1 = np.floor((hi[:, 0] + 1.0) / step).astype(np.int64)
     ty1 = np.floor((hi[:, 1] + 1.0) / step).astype(np.int64)
 
-    draw = context.program(("draw", channels, bool(conservative)),
-                           lambda: draw_source(channels, bool(conservative)))
-    reduce_ = context.program(("reduce", channels, ss), lambda: reduce_source(channels, ss))
+    owned = prior is not None
+    draw = context.program(("draw", channels, bool(conservative), ss if owned else 0),
+                           lambda: draw_source(channels, bool(conservative),
+                                               ss if owned else 0))
+    reduce_ = context.program(("reduce", channels, ss, owned),
+                              lambda: reduce_source(channels, ss, owned))
     names = _attribute_names(channels, conservative)
     fmt = " ".join(["4f"] * len(names))
     released = []
@@ -302,17 +372,29 @@ def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, value
                 released.append(tex)
                 tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 group.append(tex)
-        fbo_big = ctx.framebuffer(color_attachments=big)
+        depth = None
+        if owned:
+            depth = ctx.depth_texture((sw, sh))
+            released.append(depth)
+        fbo_big = ctx.framebuffer(color_attachments=big, depth_attachment=depth)
         fbo_small = ctx.framebuffer(color_attachments=small)
         released += [fbo_big, fbo_small]
         empty_vao = ctx.vertex_array(reduce_, [])
         released.append(empty_vao)
         for j in range(len(comps)):
             reduce_[f"src{j}"].value = j
+        if owned:
+            prior_tex = ctx.texture((tw, th), 1, dtype="f4")
+            released.append(prior_tex)
+            prior_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            reduce_["prior"].value = len(comps)
+            draw["prior"].value = len(comps)
         draw["scale"].value = (2.0 / vp, 2.0 / vp)
         if whole:
             draw["vp_origin"].value = (0.0, 0.0)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        if owned:
+            ctx.depth_func = "<="   # equal depth: the later face wins, as without owners
 
         corner = np.arange(3, dtype=np.uint32)
         for ty in range((h + tile - 1) // tile):
@@ -321,6 +403,13 @@ def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, value
                 if sel.size == 0:
                     continue
                 idx = (sel.astype(np.uint32)[:, None] * 3 + corner).ravel()
+                r0, c0 = ty * tile, tx * tile
+                rh, rw = min(th, h - r0), min(tw, w - c0)
+                if owned:  # this tile's prior owners (GL row 0 = image row 0)
+                    block = np.full((th, tw), -1.0, np.float32)
+                    block[:rh, :rw] = prior[r0:r0 + rh, c0:c0 + rw]
+                    prior_tex.write(block.tobytes())
+                    prior_tex.use(location=len(comps))
                 ibo = ctx.buffer(idx.tobytes())
                 vao = ctx.vertex_array(draw, [(vbo, fmt, *names)], index_buffer=ibo,
                                        index_element_size=4)
@@ -332,23 +421,27 @@ def _render_tiles(ctx, data, lo, hi, channels, conservative, hw, ss, tile, value
                         ox, oy = x0 + (sw - vp) // 2, y0 + (sh - vp) // 2
                         draw["vp_origin"].value = (float(ox), float(oy))
                     fbo_big.use()
-                    fbo_big.clear(0.0, 0.0, 0.0, 0.0)
+                    fbo_big.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
                     fbo_big.viewport = (ox - x0, oy - y0, vp, vp)
                     draw["tile_origin"].value = (float(x0), float(y0))
+                    if owned:
+                        ctx.enable(moderngl.DEPTH_TEST)
                     vao.render(moderngl.TRIANGLES)
                 finally:
+                    ctx.disable(moderngl.DEPTH_TEST)
                     vao.release()
                     ibo.release()
                 fbo_small.use()
                 fbo_small.viewport = (0, 0, tw, th)
                 for j, t in enumerate(big):
                     t.use(location=j)
+                if owned:
+                    prior_tex.use(location=len(comps))
                 empty_vao.render(moderngl.TRIANGLES, vertices=3)
-                r0, c0 = ty * tile, tx * tile
-                rh, rw = min(th, h - r0), min(tw, w - c0)
                 _read_tile(fbo_small, comps, channels, rw, rh,
                            values[r0:r0 + rh, c0:c0 + rw], coverage[r0:r0 + rh, c0:c0 + rw])
     finally:
+        ctx.depth_func = "<"
         for obj in reversed(released):
             obj.release()
 
