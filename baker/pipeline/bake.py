@@ -164,7 +164,8 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     timings["pad"] = time.perf_counter() - t
     stage("maps")
     t = time.perf_counter()
-    maps = finish_maps(vals, settings, h)
+    charts_map = _padded_owner(owner, cov, settings.padding)
+    maps = finish_maps(vals, settings, h, charts=charts_map, covered=cov > 0)
     timings["maps"] = time.perf_counter() - t
     material = None
     if not (settings.keep_uvs or settings.preset_colors):
@@ -174,7 +175,7 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     return BakeResult(name or mesh.name, L, res, maps, cov, cracked.openings, settings,
                       dict(mesh.repairs), tuple(warnings), timings, material,
                       meters_per_unit=mesh.meters_per_unit,
-                      charts=_padded_owner(owner, cov, settings.padding))
+                      charts=charts_map)
 
 
 def _padded_owner(owner: np.ndarray, coverage: np.ndarray, padding: float) -> np.ndarray:

@@ -111,11 +111,16 @@ class BakedMap:
 
 
 def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float, *,
-                wrap: bool = False) -> dict[str, BakedMap]:
+                wrap: bool = False, charts: np.ndarray | None = None,
+                covered: np.ndarray | None = None) -> dict[str, BakedMap]:
     """Every map of :data:`MAPS` from the padded raster ``vals`` (H, W, N_CHANNELS).
 
     ``wrap``: the maps are of a periodic tile, so the AO blur wraps around the borders
-    (``mode="wrap"``) instead of reflecting at them.
+    (``mode="wrap"``) instead of reflecting at them.  ``charts`` (H, W): the UV chart of
+    each texel (−1: none, :mod:`baker.pipeline.charts`); the AO blur of a chart's texels
+    then averages only that chart's covered texels (``covered`` (H, W) bool; default
+    every texel of the chart; :func:`chart_blur`), so one chart's cracks do not darken a
+    neighbour packed closer than the blur's reach.
 
     ``h`` is S's mean edge length (mesh units): the AO saturates at the wall depth
     ``wall_depth · h``.  AO darkens texels by crack coverage, half at the rim and fully at
@@ -132,7 +137,10 @@ def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float, *,
     occ = mask * (0.5 + 0.5 * np.clip(depth / dmax, 0, 1))
     if settings.ao_radius_px > 0:
         sigma = settings.ao_radius_px * settings.resolution / 2048
-        occ = np.maximum(occ, gaussian_filter(occ, sigma, mode="wrap" if wrap else "reflect"))
+        blurred = gaussian_filter(occ, sigma, mode="wrap" if wrap else "reflect")
+        if charts is not None:
+            blurred = chart_blur(occ, charts, sigma, blurred, covered)
+        occ = np.maximum(occ, blurred)
     ao = 1.0 - settings.ao_strength * np.clip(occ, 0.0, 1.0)
 
     # the age channel is the crack's age × crack coverage (the surface carries 0): divided
@@ -152,6 +160,44 @@ def finish_maps(vals: np.ndarray, settings: BakeSettings, h: float, *,
             norm = (arr - lo) / (hi - lo) if hi > lo else np.zeros_like(arr)
             out[key] = BakedMap(MAPS[key], _hwc(norm), "png16", (lo, hi))
     return out
+
+
+def chart_blur(a: np.ndarray, charts: np.ndarray, sigma: float,
+               out: np.ndarray | None = None, covered: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) Gaussian blur of ``a`` within each chart: a texel of chart c takes the
+    normalised blur of c's ``covered`` texels only, Σ G·a·w / Σ G·w with w = [c] ∧ covered
+    (normalised convolution; the padding, copies of the border, would weigh the border
+    by how much padding a packing left), computed in c's bounding box grown by the
+    kernel's reach; texels of no chart (−1), and padding out of the kernel's reach of
+    its chart, keep ``out``'s value (default: ``a``'s)."""
+    res = np.array(a if out is None else out, np.float64, copy=True)
+    reach = int(np.ceil(4.0 * sigma)) + 1          # gaussian_filter's truncate = 4
+    ids = np.unique(charts[charts >= 0])
+    if ids.size == 0:
+        return res.astype(a.dtype)
+    # bounding boxes of every chart in one pass
+    ys, xs = np.nonzero(charts >= 0)
+    c = charts[ys, xs]
+    r0 = np.full(ids.max() + 1, np.iinfo(np.int64).max)
+    c0 = r0.copy()
+    r1 = np.full(ids.max() + 1, -1)
+    c1 = r1.copy()
+    np.minimum.at(r0, c, ys)
+    np.minimum.at(c0, c, xs)
+    np.maximum.at(r1, c, ys)
+    np.maximum.at(c1, c, xs)
+    H, W = a.shape
+    for k in ids:
+        y0, y1 = max(r0[k] - reach, 0), min(r1[k] + reach + 1, H)
+        x0, x1 = max(c0[k] - reach, 0), min(c1[k] + reach + 1, W)
+        mine = charts[y0:y1, x0:x1] == k
+        w = mine if covered is None else mine & covered[y0:y1, x0:x1]
+        num = gaussian_filter(np.where(w, a[y0:y1, x0:x1], 0.0), sigma, mode="constant")
+        den = gaussian_filter(w.astype(np.float64), sigma, mode="constant")
+        put = mine & (den > 1e-9)
+        sub = res[y0:y1, x0:x1]
+        sub[put] = num[put] / den[put]
+    return res.astype(a.dtype)
 
 
 def _hwc(a: np.ndarray) -> np.ndarray:

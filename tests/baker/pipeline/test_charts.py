@@ -180,6 +180,29 @@ def test_padding_fills_a_texel_only_from_its_own_chart():
     np.testing.assert_array_equal(out[cov > 0], vals[cov > 0])
 
 
+def test_ao_blur_stays_within_each_chart():
+    """One chart full of crack occlusion beside a clean one, 0.5 texel apart at most: the
+    clean chart's texels stay unblurred (a plain blur darkens its border), a constant
+    stays constant, and texels of no chart keep the plain blur."""
+    from scipy.ndimage import gaussian_filter
+
+    from baker.pipeline.maps import chart_blur
+
+    occ = np.zeros((20, 30))
+    charts = np.full((20, 30), -1, np.int64)
+    charts[2:18, 2:14], occ[2:18, 2:14] = 0, 1.0
+    charts[2:18, 14:28] = 1
+    covered = charts >= 0
+    covered[2:18, 2] = False                         # padding of chart 0: not averaged in
+    occ[2:18, 2] = 5.0
+    plain = gaussian_filter(occ, 2.0)
+    out = chart_blur(occ, charts, 2.0, plain, covered)
+    assert plain[10, 14] > 0.3                       # the leak the chart blur removes
+    assert np.all(out[charts == 1] == 0.0)
+    np.testing.assert_allclose(out[charts == 0], 1.0, atol=1e-12)
+    np.testing.assert_array_equal(out[charts < 0], plain[charts < 0])
+
+
 # --------------------------------------------------------------------------- bake
 
 @pytest.fixture(scope="module")
@@ -234,8 +257,6 @@ def test_packed_charts_bake_as_if_apart(cube_bakes, ss):
             ys, xs = np.nonzero((owner == c) & (packed.coverage > 0))
             ty, tx = ys + offs[c, 1], xs + offs[c, 0]
             assert np.all(apart.charts[ty, tx] == c)
-            if name == "ao":  # the blur reaches across charts: compare the unblurred part
-                continue
             d = np.abs(a[ys, xs] - b[ty, tx]).max(axis=-1)
             assert d.max() <= tol, f"{name}, chart {c}: {np.sum(d > tol)} texels mix charts"
             compared += ys.size
