@@ -150,6 +150,32 @@ def normal_height_agreement(normal: np.ndarray, height: np.ndarray, where: np.nd
     return float(r_x), float(r_y)
 
 
+def faces_without_texels(result, grid: int = 12) -> np.ndarray:
+    """The output faces of a bake on which no bilinear sample reads a texel of the face's
+    own UV chart: (k,) face indices.  Points on a barycentric grid of each face's UV
+    triangle (corners included); a point's bilinear footprint is the 2 × 2 texels around
+    it; a texel counts when it is covered (``result.coverage`` > 0) and owned by the
+    face's chart (``result.charts``, charts by ``baker.pipeline.charts.uv_charts``)."""
+    from baker.pipeline.charts import uv_charts
+
+    L = result.L
+    H, W = result.coverage.shape
+    chart = uv_charts(L.atlas_faces, L.uv, L.vmapping)
+    i, j = np.meshgrid(np.arange(grid + 1), np.arange(grid + 1), indexing="ij")
+    keep = i + j <= grid
+    b = np.stack([grid - i[keep] - j[keep], i[keep], j[keep]], 1) / grid      # (P, 3)
+    tri = L.uv[L.atlas_faces] * (W, H)                                           # (m, 3, 2)
+    pts = np.einsum("pk,mkd->mpd", b, tri) - 0.5                                 # texel grid
+    good = (result.coverage > 0) & (result.charts >= 0)
+    ok = np.zeros(tri.shape[0], bool)
+    x0, y0 = np.floor(pts[..., 0]).astype(int), np.floor(pts[..., 1]).astype(int)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            x, y = np.clip(x0 + dx, 0, W - 1), np.clip(y0 + dy, 0, H - 1)
+            ok |= (good[y, x] & (result.charts[y, x] == chart[:, None])).any(axis=1)
+    return np.flatnonzero(~ok)
+
+
 @pytest.fixture(scope="session")
 def gl():
     """A real moderngl EGL context (skips when none can be made)."""

@@ -26,7 +26,7 @@ from sim import SimResult
 
 from . import pad, raster
 from .assembly import crack_lines, surface_and_walls
-from .charts import chart_owners, uv_charts
+from .charts import chart_owners, fill_faces_without_texels, uv_charts
 from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
 from .material_transfer import InputMaps, transfer_material
@@ -150,14 +150,23 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
                            supersample=settings.supersample, owner=charts[draw.l_face],
                            prior=prior)
     vals, cov, owner = ras.values, ras.coverage, ras.owner
+    # faces of a texel or two whose simulation faces hit no sample: drawn conservatively
+    # into the free texel nearest their UV centroid
+    neutral = np.zeros(N_CHANNELS, np.float32)  # no crack, flat normal, zero heights
+    neutral[CH_NZ] = 1.0
+    left = fill_faces_without_texels(vals, cov, owner, L.atlas_faces, L.uv, charts, draw.uv,
+                                     draw.attributes, draw.l_face, settings.supersample,
+                                     neutral)
+    if left.size:
+        warnings.append(f"{mesh.source or mesh.name}: {left.size} output faces have no texel "
+                        f"of their own in the {settings.resolution}² maps (every texel they "
+                        f"touch belongs to another UV chart)")
     if settings.mask_mode == "lines" and res.crack_roots.shape[0]:
         lines = crack_lines(L, res, settings, charts, owner)
         vals[..., CH_MASK] = lines.coverage
         vals[..., CH_AGE] = lines.coverage * lines.values[..., 0]  # as walls: × coverage
     timings["rasterize"] = time.perf_counter() - t
     t = time.perf_counter()
-    neutral = np.zeros(N_CHANNELS, np.float32)  # no crack, flat normal, zero heights
-    neutral[CH_NZ] = 1.0
     # padding that copies the border (bilinear footprint) but not the cracks along it
     vals = pad.dilate_crack_free(vals, cov, settings.padding, vals[..., CH_MASK],
                                  background=neutral, owner=owner)

@@ -14,7 +14,10 @@ chart into the other's footprint.  Here every texel gets exactly one owner:
   ``prior`` that :func:`baker.pipeline.raster.rasterize` then holds the cracked surface
   to: a texel averages only its owner's samples (S drawn slightly past its chart, where
   widening slid a vertex across the border, cannot take another chart's texel), and
-  :func:`baker.pipeline.pad.dilate_crack_free` fills a texel only from its own chart.
+  :func:`baker.pipeline.pad.dilate_crack_free` fills a texel only from its own chart;
+* :func:`fill_faces_without_texels` — every L face gets a texel: a face of a texel or two
+  whose simulation faces hit no raster sample (slivers, tiny charts) is drawn
+  conservatively into the empty texel nearest its UV centroid.
 """
 
 from __future__ import annotations
@@ -77,3 +80,86 @@ def chart_owners(atlas_faces: np.ndarray, uv: np.ndarray, charts: np.ndarray, re
     ras = raster.rasterize(tri, np.zeros((tri.shape[0], 1), np.float32), faces, resolution,
                            supersample=supersample, owner=np.asarray(charts, np.int64))
     return ras.owner
+
+
+def fill_faces_without_texels(values: np.ndarray, coverage: np.ndarray, owner: np.ndarray,
+                              atlas_faces: np.ndarray, uv: np.ndarray, charts: np.ndarray,
+                              draw_uv: np.ndarray, draw_attributes: np.ndarray,
+                              draw_l_face: np.ndarray, supersample: int,
+                              neutral: np.ndarray) -> np.ndarray:
+    """Give every L face a texel of its own chart; returns the faces that still have none.
+
+    A face *has a texel* when a texel its UV triangle touches (conservatively: the
+    texel's square meets the triangle) is covered by its chart (``coverage`` > 0 and
+    ``owner`` = its chart) — first tried at the texel of its UV centroid.  For a face
+    without one, the touched texels that nothing covers are candidates; the one nearest
+    the centroid (ties: row-major first) gets the face's drawn triangles (``draw_*`` with
+    ``draw_l_face`` = the face) drawn conservatively — their values at the nearest point
+    of the triangles; ``neutral`` (C,) where the face holds no drawn triangle —,
+    coverage 1 / ``supersample``² (one sample's worth) and the face's chart as owner.  A
+    texel another face covers is never taken.  ``values`` (H, W, C), ``coverage`` and
+    ``owner`` (H, W) are updated in place.
+
+    Returns
+    -------
+    (k,) int64 the faces left without a texel (every texel they touch is another
+    chart's).
+    """
+    H, W = coverage.shape
+    atlas_faces = np.asarray(atlas_faces, np.int64)
+    tri = np.asarray(uv, np.float64)[atlas_faces]                       # (m, 3, 2)
+    c = tri.mean(axis=1) * (W, H)
+    cx = np.clip(np.floor(c[:, 0]).astype(np.int64), 0, W - 1)
+    cy = np.clip(np.floor(c[:, 1]).astype(np.int64), 0, H - 1)
+    has = (coverage[cy, cx] > 0) & (owner[cy, cx] == charts)
+    missing = np.flatnonzero(~has)
+    if missing.size == 0:
+        return missing
+    left = []
+    draw_tri = np.asarray(draw_uv, np.float64).reshape(-1, 3, 2) * (W, H)   # in texels
+    attrs = np.asarray(draw_attributes, np.float32).reshape(-1, 3, draw_attributes.shape[-1])
+    order = np.argsort(draw_l_face, kind="stable")
+    starts = np.searchsorted(draw_l_face[order], missing)
+    ends = np.searchsorted(draw_l_face[order], missing, side="right")
+    tex = tri * (W, H)
+    for f, s0, s1 in zip(missing, starts, ends):   # a few faces per bake, each in a window
+        sel = order[s0:s1]
+        pts = tex[f] if sel.size == 0 else np.concatenate([tex[f], draw_tri[sel].reshape(-1, 2)])
+        x0 = int(np.clip(np.floor(pts[:, 0].min()) - 1, 0, W - 1))
+        y0 = int(np.clip(np.floor(pts[:, 1].min()) - 1, 0, H - 1))
+        x1 = int(np.clip(np.floor(pts[:, 0].max()) + 2, x0 + 1, W))
+        y1 = int(np.clip(np.floor(pts[:, 1].max()) + 2, y0 + 1, H))
+        size = np.array([x1 - x0, y1 - y0], np.float64)
+        # the window's texels are the map's texels (whole-texel offset): same sampling
+        touched = raster.rasterize((tex[f] - (x0, y0)) / size, np.zeros((3, 1), np.float32),
+                                   [[0, 1, 2]], (y1 - y0, x1 - x0),
+                                   conservative=True).coverage > 0
+        win_cov, win_own = coverage[y0:y1, x0:x1], owner[y0:y1, x0:x1]
+        if (touched & (win_cov > 0) & (win_own == charts[f])).any():
+            continue                      # a texel of its chart beside the centroid's
+        ys, xs = np.nonzero(touched & (win_cov <= 0))
+        if ys.size == 0:
+            left.append(f)
+            continue
+        d = (x0 + xs + 0.5 - c[f, 0]) ** 2 + (y0 + ys + 0.5 - c[f, 1]) ** 2
+        k = np.lexsort((xs, ys, d))[0]
+        y, x = ys[k], xs[k]
+        coverage[y0 + y, x0 + x] = 1.0 / supersample ** 2
+        owner[y0 + y, x0 + x] = charts[f]
+        if sel.size == 0:                 # no simulation face inside (collapsed in 3-D)
+            values[y0 + y, x0 + x] = neutral
+            continue
+        ras = raster.rasterize((draw_tri[sel].reshape(-1, 2) - (x0, y0)) / size,
+                               attrs[sel].reshape(-1, attrs.shape[-1]),
+                               np.arange(3 * sel.size).reshape(-1, 3), (y1 - y0, x1 - x0),
+                               conservative=True)
+        values[y0 + y, x0 + x] = neutral if not (ras.coverage > 0).any() else \
+            ras.values[y, x] if ras.coverage[y, x] > 0 else _nearest_value(ras, y, x)
+    return np.asarray(left, np.int64)
+
+
+def _nearest_value(ras, y: int, x: int) -> np.ndarray:
+    """The value of the covered texel of ``ras`` nearest (y, x)."""
+    ys, xs = np.nonzero(ras.coverage > 0)
+    k = np.argmin((ys - y) ** 2 + (xs - x) ** 2)
+    return ras.values[ys[k], xs[k]]

@@ -12,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import shared_mesh
+from conftest import faces_without_texels, shared_mesh
 
 from baker.app.api import bake_asset, write_asset
 from baker.formats.gltf_validate import validate_gltf
@@ -34,20 +34,14 @@ EXPECTED = {"cycloidal.ply": "non_manifold_edges", "no_indices_3storybuilding.gl
 
 
 def every_face_has_texels(result) -> None:
-    """A bilinear sample at each output face's UV centroid reads texels its chart
-    covered (coverage > 0 within one texel: a sliver thinner than the sample spacing is
-    drawn by its chart's neighbouring faces), not the empty atlas."""
-    from scipy.ndimage import maximum_filter
-
+    """Every output face has a texel of its own chart that a bilinear sample on it reads
+    (``conftest.faces_without_texels``): faces of a texel or two whose simulation faces
+    hit no raster sample (fandisk 1 of 498, the clustered boolean.glb 5 of 310 at 96²
+    before) are drawn conservatively into their nearest free texel."""
+    missing = faces_without_texels(result)
+    assert missing.size == 0, f"{missing.size} of {result.L.faces.shape[0]} faces get no texel"
     L = result.L
     R = result.coverage.shape[0]
-    c = L.uv[L.atlas_faces].mean(axis=1) * R
-    ij = np.clip(np.floor(c).astype(int), 0, R - 1)
-    covered = maximum_filter(result.coverage, size=3)[ij[:, 1], ij[:, 0]] > 0
-    # Known gap (docs in the closing note of issue 10a): a few faces of 1–2 texel² whose
-    # simulation faces leave no raster sample (fandisk 1 of 498, the clustered boolean.glb
-    # 5 of 310 at 96²); more than 2 % would be an unwrap failure
-    assert covered.mean() >= 0.98, f"{(~covered).sum()} of {covered.size} faces get no texel"
     t = L.uv[L.atlas_faces] * R
     e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
     area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) / 2

@@ -278,3 +278,30 @@ def test_packed_charts_bake_as_if_apart(cube_bakes, ss):
     for dy in (0, 1):
         for dx in (0, 1):
             assert np.all(owner[y0 + dy, x0 + dx] >= 0)
+
+
+# --------------------------------------------------------------------------- every face a texel
+
+def test_a_chart_between_the_samples_still_gets_its_texel(gl):
+    """A cube face whose chart is 0.45 texels wide and sits between the 2 × 2 samples of
+    its texel: none of its 72 faces (nor their simulation faces) hits a sample, yet every
+    face gets a texel of its own chart, holding the chart's surface, and no texel another
+    face covers is taken."""
+    from conftest import faces_without_texels
+
+    pos, faces, uv, _, cube_face = packed_cube(spread=True)
+    tiny = cube_face == 5
+    vs = np.unique(faces[cube_face == 5])
+    lo = uv[vs].min(axis=0)
+    uv[vs] = (np.array([100.27, 100.27]) + (uv[vs] - lo) / np.ptp(uv[vs], axis=0) * 0.45) / R
+    s = BakeSettings(resolution=R, supersample=2, sim_triangles=3000, keep_uvs=True)
+    r = bake(load_mesh_arrays(pos, faces, uv, name="cube"), passes=MUD, settings=s, seed=3)
+    assert tiny.sum() == 2 * N * N
+    assert faces_without_texels(r).size == 0
+    assert r.charts[100, 100] == 5 and 0 < r.coverage[100, 100] <= 0.25
+    n = r.maps["normal"].values()[100, 100]
+    assert abs(np.linalg.norm(n) - 1) < 0.02 and n[2] > 0.5      # a surface normal
+    # the other charts' texels are theirs (the same as without the tiny chart)
+    others = (r.charts >= 0) & (r.charts < 5) & (r.coverage > 0)
+    assert others.sum() > 5 * 300
+    assert not any("no texel" in w for w in r.warnings)
