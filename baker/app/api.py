@@ -117,8 +117,9 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
     tile : bake a tileable material instead (:func:`baker.pipeline.tile.bake_tile`, the
         preset's ``[tile]`` table): no input mesh; the maps are of the tile and the asset
         is its 2 × 2 material sample.
-    meters_per_unit : the input's unit in metres, replacing what the file says (glTF:
-        1.0; other formats: unknown, recorded as null and written as 1).
+    meters_per_unit : the input's unit in metres, replacing what the preset
+        (``bake.meters_per_unit``) and the file say (glTF: 1.0; other formats: unknown,
+        recorded as null and written as 1).
 
     Raises
     ------
@@ -142,6 +143,8 @@ def bake_asset(source=None, preset: str | Path | Preset = "mud", *,
                              f"{meters_per_unit!r}")
         mesh = dataclasses.replace(mesh, meters_per_unit=float(meters_per_unit))
     settings = p.bake
+    if meters_per_unit is not None:  # the argument wins over the preset's key
+        settings = dataclasses.replace(settings, meters_per_unit=float(meters_per_unit))
     result = bake(mesh, passes=p.passes(), settings=settings, seed=seed, name=name,
                   fixed_selector=p.fixed_selector(), progress=progress)
     texture = mesh.base_color_texture if settings.keep_uvs and not settings.preset_colors \
@@ -182,10 +185,16 @@ def package_asset(baked: BakedAsset, *, profile: str = "khronos", frames: int = 
 
 def input_record(result: BakeResult) -> dict:
     """What the manifest and ``--json`` say about the input: ``repairs`` (kind → count,
-    the loader's :attr:`~baker.pipeline.load.LoadedMesh.repairs`), ``warnings`` and
-    ``meters_per_unit`` (null when the input does not say)."""
+    the loader's :attr:`~baker.pipeline.load.LoadedMesh.repairs`), ``warnings``,
+    ``meters_per_unit`` (``--meters-per-unit``, else the preset's ``bake.meters_per_unit``,
+    else the file's; null when none says) and ``base_color``: per material, where the
+    base colour came from (:attr:`~baker.pipeline.bake.BakeResult.base_color_sources`;
+    the preset's built-in asset and tiles: one ``preset`` entry)."""
+    sources = [dict(s) for s in result.base_color_sources] or [
+        {"material": None, "faces": int(result.L.faces.shape[0]), "source": "preset"}]
     return {"repairs": {k: int(v) for k, v in sorted(result.repairs.items())},
-            "warnings": list(result.warnings), "meters_per_unit": result.meters_per_unit}
+            "warnings": list(result.warnings), "meters_per_unit": result.meters_per_unit,
+            "base_color": sources}
 
 
 def write_asset(baked: BakedAsset, dest, *, formats: Sequence[str] = ("glb",),

@@ -14,6 +14,7 @@
     presets = ["mud", "my.toml"]  # names, or .toml paths relative to the manifest
     set = ["bake.resolution=256"] # optional per-entry overrides (as --set)
     seed = 7                      # optional
+    meters_per_unit = 0.001       # optional: the file's unit (= set bake.meters_per_unit)
 
     [[asset]]                     # tileable materials (as `crackbake bake --tile`), no input
     presets = ["mud", "wood-grain"]
@@ -24,6 +25,7 @@ Every problem is a :class:`ManifestError` ``<file>: <key>: expected …, got …
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +34,7 @@ from baker.formats.write import formats as known_formats
 from baker.package.profiles import get_profile
 
 _TOP_KEYS = ("out", "formats", "profile", "seed", "asset")
-_ASSET_KEYS = ("input", "name", "presets", "set", "seed", "tile")
+_ASSET_KEYS = ("input", "name", "presets", "set", "seed", "tile", "meters_per_unit")
 
 
 class ManifestError(ValueError):
@@ -126,8 +128,15 @@ def read_manifest(path) -> BatchManifest:
         _need(isinstance(tile, bool), shown, f"{key}.tile", "true or false", tile)
         _need(not (tile and a.get("input")), shown, f"{key}.tile",
               "no input mesh with tile = true (a tile is its own domain)", a.get("input"))
+        overrides = tuple(a.get("set", []))
+        if "meters_per_unit" in a:  # the preset key bake.meters_per_unit, for this asset
+            mpu = a["meters_per_unit"]
+            _need(isinstance(mpu, (int, float)) and not isinstance(mpu, bool)
+                  and math.isfinite(mpu) and mpu > 0, shown, f"{key}.meters_per_unit",
+                  "a finite number > 0 (the input's unit in metres)", mpu)
+            overrides += (f"bake.meters_per_unit={float(mpu)!r}",)
         entries.append(AssetEntry(base / a["input"] if a.get("input") else None,
                                   a.get("name", ""), tuple(a["presets"]),
-                                  tuple(a.get("set", [])), int(a.get("seed", seed)), tile))
+                                  overrides, int(a.get("seed", seed)), tile))
     return BatchManifest(path.resolve(), doc.get("out"), tuple(formats), profile,
                          tuple(entries))

@@ -29,7 +29,7 @@ from .assembly import crack_lines, surface_and_walls
 from .charts import chart_owners, fill_faces_without_texels, uv_charts
 from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
-from .material_transfer import InputMaps, transfer_material
+from .material_transfer import InputMaps, base_color_sources, transfer_material
 from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, BakedMap, finish_maps
 from .output_mesh import OutputMesh, output_mesh
 from .settings import BakeSettings, Pass
@@ -65,6 +65,10 @@ class BakeResult:
         maps are of the tile, ``sim`` lives on a flat torus, ``L`` is the 2 × 2 material
         sample), None for an asset.
     meters_per_unit : the input's unit in metres (glTF: 1.0), None when unknown.
+    base_color_sources : per material of the input (and one entry for faces without),
+        where the base colour came from: ``{"material": name or None, "faces": count,
+        "source": "input texture" | "input factor" | "preset"}``
+        (:func:`~baker.pipeline.material_transfer.base_color_sources`).
     charts : (R, R) int64 the UV chart of L owning each texel (−1: none;
         :mod:`baker.pipeline.charts`): every covered or padded texel holds only its
         chart's values.  None for a tileable material.
@@ -84,6 +88,7 @@ class BakeResult:
     period: tuple[float, float] | None = None
     meters_per_unit: float | None = None
     charts: np.ndarray | None = None
+    base_color_sources: tuple[dict, ...] = ()
 
 
 def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
@@ -183,8 +188,9 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
         timings["material"] = time.perf_counter() - t
     return BakeResult(name or mesh.name, L, res, maps, cov, cracked.openings, settings,
                       dict(mesh.repairs), tuple(warnings), timings, material,
-                      meters_per_unit=mesh.meters_per_unit,
-                      charts=charts_map)
+                      meters_per_unit=settings.meters_per_unit if
+                      settings.meters_per_unit is not None else mesh.meters_per_unit,
+                      charts=charts_map, base_color_sources=base_color_sources(mesh, settings))
 
 
 def _padded_owner(owner: np.ndarray, coverage: np.ndarray, padding: float) -> np.ndarray:

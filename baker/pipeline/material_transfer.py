@@ -87,6 +87,51 @@ def _image(tex) -> np.ndarray | None:
     return a / 255.0 if a.dtype.kind in "ui" or a.max() > 1.0 + 1e-6 else a
 
 
+#: Where a material's base colour came from (the manifest's ``base_color`` entries).
+SOURCES = ("input texture", "input factor", "preset")
+
+
+def base_color_sources(mesh, settings) -> tuple[dict, ...]:
+    """Where the bake's base colour comes from, per material of ``mesh``:
+    ``{"material": name, "faces": count, "source": one of SOURCES}`` in the file's order,
+    then ``{"material": None, ...}`` for faces without a material (or for every face
+    when the input has none).
+
+    ``preset_colors`` → the preset everywhere.  ``keep_uvs``: the input's own
+    base-colour texture (the file's first) for every face where it has one, else the
+    preset.  A new atlas (:func:`transfer_material`): a material with a base-colour
+    texture and UVs on its faces → "input texture", else its factor → "input factor";
+    faces without a material → the preset.
+    """
+    F = int(mesh.faces.shape[0])
+    mats = tuple(getattr(mesh, "materials", ()) or ())
+    fmat = getattr(mesh, "face_material", None)
+    fmat = np.full(F, -1, np.int64) if fmat is None else np.asarray(fmat, np.int64)
+    counts = np.bincount(fmat[fmat >= 0], minlength=len(mats)) if mats else np.zeros(0, int)
+    none = int(np.count_nonzero(fmat < 0))
+    if settings.preset_colors:
+        every = "preset"
+    elif settings.keep_uvs:
+        every = "input texture" if mesh.base_color_texture is not None else "preset"
+    else:
+        every = None
+    muv = getattr(mesh, "material_uv", None)
+    out = []
+    for k, mat in enumerate(mats):
+        src = every
+        if src is None:
+            faces = mesh.faces[fmat == k]
+            has_uv = muv is not None and bool(
+                np.isfinite(np.asarray(muv)[faces]).all(axis=(1, 2)).any())
+            src = "input texture" if mat.base_color_texture is not None and has_uv \
+                else "input factor"
+        out.append({"material": mat.name, "faces": int(counts[k]), "source": src})
+    if none or not mats:
+        out.append({"material": None, "faces": none if mats else F,
+                    "source": every or "preset"})
+    return tuple(out)
+
+
 def texel_surface_points(L, resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each texel's point on L and its L face, drawn at one sample per texel.
 

@@ -44,6 +44,9 @@ class BakeSettings:
     ao_strength, ao_radius_px : ambient occlusion darkening from crack depth.
     padding_px : edge padding beyond islands, None = :func:`baker.pipeline.pad.padding_for`.
     unwrap_timeout_s : time limit of the xatlas subprocess.
+    meters_per_unit : the input's unit in metres, replacing what the file says (glTF:
+        1.0; other formats: unknown); None keeps the file's.  Recorded in the result and
+        the manifest, written as glTF's node scale and USD's ``metersPerUnit``.
     """
 
     resolution: int = param(2048, ge=16, le=16384)
@@ -68,6 +71,7 @@ class BakeSettings:
     ao_radius_px: float = param(3.0, ge=0)
     padding_px: int | None = param(None, ge=0, optional=True)
     unwrap_timeout_s: float = param(120.0, gt=0)
+    meters_per_unit: float | None = param(None, gt=0, optional=True)
 
     def __post_init__(self):
         check_params(self)
