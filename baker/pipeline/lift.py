@@ -136,12 +136,16 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
     only if its centroid lies within ``d + r`` of the query, ``r`` being the face's
     largest centroid–corner distance.  Faces are grouped by ``r`` (powers of two), each
     group searched with its own k-d tree of centroids, and every candidate face is
-    tested exactly with :func:`closest_point_on_triangles`.  Zero-area faces are
+    tested exactly (Ericson's Voronoi-region test, :func:`closest_point_on_triangles`).  Zero-area faces are
     skipped (their points lie on their neighbours' edges in any usable mesh).  A fast
     pass first tries the faces of the :data:`FAST_CANDIDATES` nearest centroids: where the
     best of them is closer than the farthest of those centroids minus the largest face
     radius, no other face can be as close and the answer is final (the same one); only
-    the other queries take the search above (a texel-dense query set runs ~10× faster).
+    the other queries take the search above (a texel-dense query set runs ~10× faster),
+    bounded by the nearer of the nearest vertex and the fast pass's best face (among
+    long slivers — CAD parts — a query's nearest vertex can lie many faces away, and the
+    balls of radius ``d + r`` took thousands of faces each), their candidates tested in
+    one compiled loop that skips a face whose centroid bound already exceeds the best.
     """
     from scipy.spatial import cKDTree
 
@@ -194,18 +198,24 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
             continue
         qr = qc[rest]
         dv, _ = vert_tree.query(qr)
+        # a closer face than the fast pass's best has its centroid within bound + r
+        bound = np.minimum(dv, np.sqrt(d2[rest])) + slack
         qi_parts, ti_parts = [], []
         for members, tree, r in groups:
-            hits = tree.query_ball_point(qr, dv + r + slack)
+            hits = tree.query_ball_point(qr, bound + r)
             lens = np.fromiter((len(x) for x in hits), np.int64, count=len(hits))
             if lens.sum() == 0:
                 continue
             qi_parts.append(np.repeat(np.arange(qr.shape[0]), lens))
             ti_parts.append(members[np.concatenate([np.asarray(x, np.int64) for x in hits])])
-        # every query has a candidate: the faces around its nearest vertex
-        cp, f, d2 = _best(qr, np.concatenate(qi_parts), np.concatenate(ti_parts), T,
-                          qr.shape[0])
-        out_p[s + rest], out_f[s + rest], out_d[s + rest] = cp, keep[f], np.sqrt(d2)
+        # the fast pass's best face is a candidate of every query (within its own bound)
+        qi_parts.append(np.arange(qr.shape[0]))
+        ti_parts.append(f[rest])
+        qi, ti = np.concatenate(qi_parts), np.concatenate(ti_parts)
+        order = np.argsort(qi, kind="stable")
+        starts = np.searchsorted(qi[order], np.arange(qr.shape[0] + 1))
+        cp, fb, d2b = _best_csr(qr, starts, np.ascontiguousarray(ti[order]), T, cen, rad)
+        out_p[s + rest], out_f[s + rest], out_d[s + rest] = cp, keep[fb], np.sqrt(d2b)
     return out_p, out_f, out_d
 
 
@@ -225,6 +235,36 @@ def _best_of(qc, cand, T):
             f = cand[i, j]
             x, y, z = _closest_on_triangle(qc[i, 0], qc[i, 1], qc[i, 2], T[f])
             d = (x - qc[i, 0]) ** 2 + (y - qc[i, 1]) ** 2 + (z - qc[i, 2]) ** 2
+            if d < best or (d == best and f < bf):
+                best, bf, bx, by, bz = d, f, x, y, z
+        out_p[i, 0], out_p[i, 1], out_p[i, 2] = bx, by, bz
+        out_f[i], out_d[i] = bf, best
+    return out_p, out_f, out_d
+
+
+@nb.njit(cache=True)
+def _best_csr(qc, starts, cand, T, cen, rad):
+    """Closest of each query's candidates ``cand[starts[i]:starts[i + 1]]`` (indices into
+    T, with centroids ``cen`` and radii ``rad``), the lowest index among equally close:
+    (m, 3) points, (m,) face, (m,) d².  A candidate whose centroid distance minus its
+    radius exceeds the best distance so far cannot be closer and is skipped (the test is
+    strict, so equally close faces are still compared by index)."""
+    m = qc.shape[0]
+    out_p = np.empty((m, 3))
+    out_f = np.empty(m, np.int64)
+    out_d = np.empty(m)
+    for i in range(m):
+        best, bf = np.inf, -1
+        bx = by = bz = 0.0
+        px, py, pz = qc[i, 0], qc[i, 1], qc[i, 2]
+        for j in range(starts[i], starts[i + 1]):
+            f = cand[j]
+            lb = np.sqrt((cen[f, 0] - px) ** 2 + (cen[f, 1] - py) ** 2
+                         + (cen[f, 2] - pz) ** 2) - rad[f]
+            if lb > 0.0 and lb * lb > best * (1.0 + 1e-12):
+                continue
+            x, y, z = _closest_on_triangle(px, py, pz, T[f])
+            d = (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2
             if d < best or (d == best and f < bf):
                 best, bf, bx, by, bz = d, f, x, y, z
         out_p[i, 0], out_p[i, 1], out_p[i, 2] = bx, by, bz
@@ -269,17 +309,6 @@ def _closest_on_triangle(px, py, pz, t):
     v = vb * den
     w = vc * den
     return (ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w)
-
-
-def _best(qc, qi, ti, T, m):
-    """Closest of the candidate faces ``ti`` of each query ``qi`` (every query has one):
-    (m, 3) points, (m,) face (index into T; the lowest among equally close), (m,) d²."""
-    cp = closest_point_on_triangles(qc[qi], T[ti, 0], T[ti, 1], T[ti, 2])
-    d2 = ((cp - qc[qi]) ** 2).sum(axis=1)
-    order = np.lexsort((ti, d2, qi))
-    qs = qi[order]
-    first = order[np.concatenate([[True], qs[1:] != qs[:-1]])]
-    return cp[first], ti[first], d2[first]
 
 
 def closest_point_on_triangles(p, a, b, c) -> np.ndarray:
