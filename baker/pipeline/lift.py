@@ -17,6 +17,7 @@ AREA_TOL = 1e-12  #: faces with area ≤ this × size² are degenerate: skipped
 LIFT_CHUNK = 16384  #: lift: query points per batch (bounds the candidate-pair memory)
 #: closest_points: faces of this many nearest centroids are tried first (module notes)
 FAST_CANDIDATES = 12
+BVH_LEAF = 4  #: closest_points: faces per leaf of the bounding-volume hierarchy
 #: lift: a lifted face whose area projected on its unlifted normal is ≤ this × its
 #: unlifted area (collapsed or folded over) keeps its vertices on L
 LIFT_MIN_AREA = 0.05
@@ -132,20 +133,17 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
 
     Notes
     -----
-    The nearest mesh vertex (k-d tree) bounds the distance ``d``; a face can be closer
-    only if its centroid lies within ``d + r`` of the query, ``r`` being the face's
-    largest centroid–corner distance.  Faces are grouped by ``r`` (powers of two), each
-    group searched with its own k-d tree of centroids, and every candidate face is
-    tested exactly (Ericson's Voronoi-region test, :func:`closest_point_on_triangles`).  Zero-area faces are
-    skipped (their points lie on their neighbours' edges in any usable mesh).  A fast
-    pass first tries the faces of the :data:`FAST_CANDIDATES` nearest centroids: where the
-    best of them is closer than the farthest of those centroids minus the largest face
-    radius, no other face can be as close and the answer is final (the same one); only
-    the other queries take the search above (a texel-dense query set runs ~10× faster),
-    bounded by the nearer of the nearest vertex and the fast pass's best face (among
-    long slivers — CAD parts — a query's nearest vertex can lie many faces away, and the
-    balls of radius ``d + r`` took thousands of faces each), their candidates tested in
-    one compiled loop that skips a face whose centroid bound already exceeds the best.
+    A fast pass tries the faces of the :data:`FAST_CANDIDATES` nearest centroids (k-d
+    tree): where the best of them is closer than the farthest of those centroids minus
+    the largest face radius (centroid–corner distance), no other face can be as close and
+    the answer is final.  The other queries search a bounding-volume hierarchy of the
+    faces (:func:`_bvh_build`, boxes split at the median centroid of their longest axis),
+    seeded with the fast pass's best: a box farther than the best so far is skipped, the
+    faces of the rest tested exactly (Ericson's Voronoi-region test,
+    :func:`closest_point_on_triangles` in scalar form).  Boxes bound slivers far better
+    than spheres: among the long slivers of CAD parts the centroid–radius search it
+    replaces took ~800 candidate faces per query (cycloidal.ply).  Zero-area faces are
+    skipped (their points lie on their neighbours' edges in any usable mesh).
     """
     from scipy.spatial import cKDTree
 
@@ -166,13 +164,6 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
     T = V[Fc[keep]]  # (Q', 3, 3)
     cen = T.mean(axis=1)
     rad = np.sqrt(((T - cen[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
-    vert_tree = cKDTree(V[np.unique(Fc[keep])])
-    level = np.floor(np.log2(np.maximum(rad, 1e-300) / rad.max())).astype(np.int64)
-    level = np.maximum(level, -30)  # ≤ 31 groups; the smallest holds all tinier faces
-    groups = []
-    for lv in np.unique(level):
-        members = np.nonzero(level == lv)[0]
-        groups.append((members, cKDTree(cen[members]), float(rad[members].max())))
     slack = 1e-9 * size  # the bound is exact; this covers rounding only
 
     n = q.shape[0]
@@ -182,6 +173,7 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
     k_near = min(FAST_CANDIDATES, cen.shape[0])
     cen_tree = cKDTree(cen)
     r_max = float(rad.max())
+    bvh = None  # built when a query needs it
     for s in range(0, n, LIFT_CHUNK):
         qc = q[s:s + LIFT_CHUNK]
         m = qc.shape[0]
@@ -196,25 +188,10 @@ def closest_points(points, positions, faces) -> tuple[np.ndarray, np.ndarray, np
         rest = np.nonzero(~sure)[0]
         if rest.size == 0:
             continue
-        qr = qc[rest]
-        dv, _ = vert_tree.query(qr)
-        # a closer face than the fast pass's best has its centroid within bound + r
-        bound = np.minimum(dv, np.sqrt(d2[rest])) + slack
-        qi_parts, ti_parts = [], []
-        for members, tree, r in groups:
-            hits = tree.query_ball_point(qr, bound + r)
-            lens = np.fromiter((len(x) for x in hits), np.int64, count=len(hits))
-            if lens.sum() == 0:
-                continue
-            qi_parts.append(np.repeat(np.arange(qr.shape[0]), lens))
-            ti_parts.append(members[np.concatenate([np.asarray(x, np.int64) for x in hits])])
-        # the fast pass's best face is a candidate of every query (within its own bound)
-        qi_parts.append(np.arange(qr.shape[0]))
-        ti_parts.append(f[rest])
-        qi, ti = np.concatenate(qi_parts), np.concatenate(ti_parts)
-        order = np.argsort(qi, kind="stable")
-        starts = np.searchsorted(qi[order], np.arange(qr.shape[0] + 1))
-        cp, fb, d2b = _best_csr(qr, starts, np.ascontiguousarray(ti[order]), T, cen, rad)
+        if bvh is None:
+            bvh = _bvh_build(T.min(axis=1), T.max(axis=1), BVH_LEAF)
+        cp, fb, d2b = _bvh_closest(qc[rest], d2[rest], f[rest], cp[rest], T, slack * slack,
+                                   *bvh)
         out_p[s + rest], out_f[s + rest], out_d[s + rest] = cp, keep[fb], np.sqrt(d2b)
     return out_p, out_f, out_d
 
@@ -243,30 +220,104 @@ def _best_of(qc, cand, T):
 
 
 @nb.njit(cache=True)
-def _best_csr(qc, starts, cand, T, cen, rad):
-    """Closest of each query's candidates ``cand[starts[i]:starts[i + 1]]`` (indices into
-    T, with centroids ``cen`` and radii ``rad``), the lowest index among equally close:
-    (m, 3) points, (m,) face, (m,) d².  A candidate whose centroid distance minus its
-    radius exceeds the best distance so far cannot be closer and is skipped (the test is
-    strict, so equally close faces are still compared by index)."""
+def _bvh_build(lo, hi, leaf):
+    """A bounding-volume hierarchy of boxes ``lo``, ``hi`` (Q, 3): each node's box split
+    at the median centroid along its longest centroid extent, leaves of ≤ ``leaf``
+    boxes.  Returns (order (Q,) box indices in leaf order, node boxes nlo, nhi (K, 3),
+    first child (K,) (the second is next to it; −1 for a leaf), leaf start and count)."""
+    Q = lo.shape[0]
+    cen = 0.5 * (lo + hi)
+    order = np.arange(Q)
+    K = max(2 * Q, 1)
+    nlo = np.empty((K, 3))
+    nhi = np.empty((K, 3))
+    child = np.full(K, -1, np.int64)
+    start = np.zeros(K, np.int64)
+    count = np.zeros(K, np.int64)
+    st_node = np.empty(K, np.int64)
+    st_a = np.empty(K, np.int64)
+    st_b = np.empty(K, np.int64)
+    st_node[0], st_a[0], st_b[0] = 0, 0, Q
+    sp, n_nodes = 1, 1
+    while sp > 0:
+        sp -= 1
+        node, a, b = st_node[sp], st_a[sp], st_b[sp]
+        for d in range(3):
+            nlo[node, d], nhi[node, d] = np.inf, -np.inf
+        cmin = np.full(3, np.inf)
+        cmax = np.full(3, -np.inf)
+        for j in range(a, b):
+            i = order[j]
+            for d in range(3):
+                nlo[node, d] = min(nlo[node, d], lo[i, d])
+                nhi[node, d] = max(nhi[node, d], hi[i, d])
+                cmin[d] = min(cmin[d], cen[i, d])
+                cmax[d] = max(cmax[d], cen[i, d])
+        axis = np.argmax(cmax - cmin)
+        if b - a <= leaf or cmax[axis] <= cmin[axis]:
+            start[node], count[node] = a, b - a
+            continue
+        sub = order[a:b].copy()
+        idx = np.argsort(cen[sub, axis], kind="mergesort")
+        order[a:b] = sub[idx]
+        mid = (a + b) // 2
+        child[node] = n_nodes
+        st_node[sp], st_a[sp], st_b[sp] = n_nodes, a, mid
+        st_node[sp + 1], st_a[sp + 1], st_b[sp + 1] = n_nodes + 1, mid, b
+        sp += 2
+        n_nodes += 2
+    return order, nlo[:n_nodes].copy(), nhi[:n_nodes].copy(), child[:n_nodes].copy(), \
+        start[:n_nodes].copy(), count[:n_nodes].copy()
+
+
+@nb.njit(cache=True)
+def _box_d2(px, py, pz, lo, hi):
+    dx = max(lo[0] - px, 0.0, px - hi[0])
+    dy = max(lo[1] - py, 0.0, py - hi[1])
+    dz = max(lo[2] - pz, 0.0, pz - hi[2])
+    return dx * dx + dy * dy + dz * dz
+
+
+@nb.njit(cache=True)
+def _bvh_closest(qc, seed_d2, seed_f, seed_p, T, slack2, order, nlo, nhi, child, start,
+                 count):
+    """Closest face of each query, the lowest index among equally close, seeded with a
+    face ``seed_f`` at ``seed_d2`` (and its point ``seed_p``): (m, 3) points, (m,) face,
+    (m,) d².  A box whose distance² exceeds the best by more than rounding (a relative
+    1e-12 and ``slack2``) is skipped — equally close faces are still compared by index —;
+    the nearer child is searched first."""
     m = qc.shape[0]
-    out_p = np.empty((m, 3))
-    out_f = np.empty(m, np.int64)
-    out_d = np.empty(m)
+    out_p = seed_p.copy()
+    out_f = seed_f.copy()
+    out_d = seed_d2.copy()
+    stack = np.empty(256, np.int64)
     for i in range(m):
-        best, bf = np.inf, -1
-        bx = by = bz = 0.0
         px, py, pz = qc[i, 0], qc[i, 1], qc[i, 2]
-        for j in range(starts[i], starts[i + 1]):
-            f = cand[j]
-            lb = np.sqrt((cen[f, 0] - px) ** 2 + (cen[f, 1] - py) ** 2
-                         + (cen[f, 2] - pz) ** 2) - rad[f]
-            if lb > 0.0 and lb * lb > best * (1.0 + 1e-12):
+        best, bf = out_d[i], out_f[i]
+        bx, by, bz = out_p[i, 0], out_p[i, 1], out_p[i, 2]
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            if _box_d2(px, py, pz, nlo[node], nhi[node]) > best * (1.0 + 1e-12) + slack2:
                 continue
-            x, y, z = _closest_on_triangle(px, py, pz, T[f])
-            d = (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2
-            if d < best or (d == best and f < bf):
-                best, bf, bx, by, bz = d, f, x, y, z
+            if child[node] < 0:
+                for j in range(start[node], start[node] + count[node]):
+                    f = order[j]
+                    x, y, z = _closest_on_triangle(px, py, pz, T[f])
+                    d = (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2
+                    if d < best or (d == best and f < bf):
+                        best, bf, bx, by, bz = d, f, x, y, z
+                continue
+            c0 = child[node]
+            d0 = _box_d2(px, py, pz, nlo[c0], nhi[c0])
+            d1 = _box_d2(px, py, pz, nlo[c0 + 1], nhi[c0 + 1])
+            if d0 <= d1:   # push the farther first: the nearer is searched first
+                stack[sp], stack[sp + 1] = c0 + 1, c0
+            else:
+                stack[sp], stack[sp + 1] = c0, c0 + 1
+            sp += 2
         out_p[i, 0], out_p[i, 1], out_p[i, 2] = bx, by, bz
         out_f[i], out_d[i] = bf, best
     return out_p, out_f, out_d

@@ -115,3 +115,30 @@ def test_closest_point_kernel():
         d = np.linalg.norm(all_cp - q[i], axis=1)
         assert dist[i] == pytest.approx(d.min(), abs=1e-12)
     assert lift_mod.LIFT_CHUNK > 0
+
+
+def test_closest_points_among_long_slivers_agree_with_brute_force():
+    """A CAD-like fan of 600 long slivers around a cylinder's cap and its thin side strips
+    (cycloidal.ply's kind): every query, near or far, gets the brute-force distance, and
+    a face that is that close."""
+    k = 600
+    a = 2 * np.pi * np.arange(k) / k
+    rim = np.column_stack([np.cos(a), np.sin(a), np.zeros(k)])
+    V = np.vstack([[[0.0, 0.0, 0.0]], rim, rim + [0, 0, 0.05]])
+    i = np.arange(k)
+    cap = np.column_stack([np.zeros(k, int), 1 + i, 1 + (i + 1) % k])
+    side = np.vstack([np.column_stack([1 + i, 1 + k + i, 1 + (i + 1) % k]),
+                      np.column_stack([1 + (i + 1) % k, 1 + k + i, 1 + k + (i + 1) % k])])
+    F = np.vstack([cap, side])
+    rng = np.random.default_rng(5)
+    q = np.vstack([rng.uniform(-1.2, 1.2, (300, 3)) * [1, 1, 0.2],
+                   rim[rng.integers(0, k, 100)] * rng.uniform(0.0, 1.0, (100, 1))
+                   + rng.normal(scale=1e-3, size=(100, 3))])
+    cp, face, dist = closest_points(q, V, F)
+    T = V[F]
+    for j in range(q.shape[0]):
+        d = np.linalg.norm(trimesh.triangles.closest_point(T, np.repeat(q[j][None], len(T), 0))
+                           - q[j], axis=1)
+        assert dist[j] == pytest.approx(d.min(), abs=1e-12)
+        assert d[face[j]] == pytest.approx(d.min(), abs=1e-12)
+        assert np.linalg.norm(cp[j] - q[j]) == pytest.approx(dist[j], abs=1e-12)
