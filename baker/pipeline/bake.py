@@ -4,7 +4,7 @@ isotropic mesh S conforming to L → maps in L's atlas, all in memory.
     load (+ repair) → simplify (or keep) → unwrap L (or keep its UVs) → tangents →
     mesh L into S (lift S onto the input when L was simplified) → simulate on S →
     finish, widen, walls, curl → assemble S and the walls in L's UV space → rasterise
-    (moderngl, EGL) → pad → maps
+    (moderngl, EGL; every texel owned by one UV chart of L) → pad → maps
 
 Nothing here knows about a particular material (the caller passes the simulation
 :class:`~baker.pipeline.settings.Pass` es; presets do that) or writes a file: :func:`bake`
@@ -26,7 +26,7 @@ from sim import SimResult
 
 from . import pad, raster
 from .assembly import crack_lines, surface_and_walls
-from .charts import chart_owners, fill_faces_without_texels, uv_charts
+from .charts import chart_owners, fill_faces_without_texels, padded_charts, uv_charts
 from .lift import shading_normals
 from .load import LoadedMesh, load_mesh
 from .material_transfer import InputMaps, base_color_sources, transfer_material
@@ -178,7 +178,7 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
     timings["pad"] = time.perf_counter() - t
     stage("maps")
     t = time.perf_counter()
-    charts_map = _padded_owner(owner, cov, settings.padding)
+    charts_map = padded_charts(owner, cov, settings.padding)
     maps = finish_maps(vals, settings, h, charts=charts_map, covered=cov > 0)
     timings["maps"] = time.perf_counter() - t
     material = None
@@ -192,18 +192,3 @@ def bake(source: str | Path | LoadedMesh, *, passes: Sequence[Pass],
                       settings.meters_per_unit is not None else mesh.meters_per_unit,
                       charts=charts_map, base_color_sources=base_color_sources(mesh, settings))
 
-
-def _padded_owner(owner: np.ndarray, coverage: np.ndarray, padding: float) -> np.ndarray:
-    """The chart of every texel the maps hold a chart's values in: the owner, and in the
-    padding the chart it was filled from (:func:`pad.dilate_crack_free`'s rule); −1
-    beyond it."""
-    from scipy import ndimage
-
-    empty = coverage <= 0
-    if not (~empty).any():
-        return np.full(owner.shape, -1, np.int64)
-    d, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
-    out = np.where(owner >= 0, owner, owner[iy, ix])
-    out[~empty] = owner[~empty]
-    out[empty & (d > padding)] = -1
-    return out

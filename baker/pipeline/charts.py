@@ -82,6 +82,23 @@ def chart_owners(atlas_faces: np.ndarray, uv: np.ndarray, charts: np.ndarray, re
     return ras.owner
 
 
+def padded_charts(owner: np.ndarray, coverage: np.ndarray, padding: float) -> np.ndarray:
+    """(H, W) int64 the chart of every texel the padded maps hold a chart's values in:
+    the owner of a covered texel; in the padding its owner, else the chart of its nearest
+    covered texel (the chart :func:`baker.pipeline.pad.dilate_crack_free` fills it from);
+    −1 beyond ``padding`` texels."""
+    from scipy import ndimage
+
+    empty = coverage <= 0
+    if not (~empty).any():
+        return np.full(owner.shape, -1, np.int64)
+    d, (iy, ix) = ndimage.distance_transform_edt(empty, return_indices=True)
+    out = np.where(owner >= 0, owner, owner[iy, ix])
+    out[~empty] = owner[~empty]
+    out[empty & (d > padding)] = -1
+    return out
+
+
 def fill_faces_without_texels(values: np.ndarray, coverage: np.ndarray, owner: np.ndarray,
                               atlas_faces: np.ndarray, uv: np.ndarray, charts: np.ndarray,
                               draw_uv: np.ndarray, draw_attributes: np.ndarray,
