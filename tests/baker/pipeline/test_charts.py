@@ -205,17 +205,22 @@ def test_ao_blur_stays_within_each_chart():
 
 # --------------------------------------------------------------------------- bake
 
+#: the packed cube's bakes: wide gaps (widening slides S past its charts' borders) at 2×
+#: and 4× supersampling, and thin crack lines (glaze's mask mode)
+CASES = {"gaps-2": dict(supersample=2, max_gap=1.5), "gaps-4": dict(supersample=4, max_gap=1.5),
+         "lines-4": dict(supersample=4, mask_mode="lines", line_width_px=1.5)}
+
+
 @pytest.fixture(scope="module")
 def cube_bakes():
     egl_or_skip()
     out = {}
-    for ss in (2, 4):
+    for case, kw in CASES.items():
         for spread in (False, True):
             pos, faces, uv, offs, _ = packed_cube(spread)
-            s = BakeSettings(resolution=R, supersample=ss, sim_triangles=3000, keep_uvs=True,
-                             max_gap=1.5)
-            out[ss, spread] = (bake(load_mesh_arrays(pos, faces, uv, name="cube"),
-                                    passes=MUD, settings=s, seed=3), offs)
+            s = BakeSettings(resolution=R, sim_triangles=3000, keep_uvs=True, **kw)
+            out[case, spread] = (bake(load_mesh_arrays(pos, faces, uv, name="cube"),
+                                      passes=MUD, settings=s, seed=3), offs)
     return out
 
 
@@ -234,16 +239,16 @@ def _chart_border_points(faces, uv, charts, per_edge=8):
     return np.asarray(pts), np.asarray(ch)
 
 
-@pytest.mark.parametrize("ss", [2, 4])
-def test_packed_charts_bake_as_if_apart(cube_bakes, ss):
+@pytest.mark.parametrize("case", list(CASES))
+def test_packed_charts_bake_as_if_apart(cube_bakes, case):
     """Charts touching or 0.25 / 0.5 texels apart: every texel a chart owns (covered or
     padded) holds exactly what that chart alone gives it — the bake of the same charts
     moved apart by whole texels —, in the normal map, the crack mask and every other
     map; so a bilinear sample at a chart's border reads no mix of two charts and no
     crack copied across from a neighbour (no solid blocks), only whole texels of one
     chart or another."""
-    packed, _ = cube_bakes[ss, False]
-    apart, offs = cube_bakes[ss, True]
+    packed, _ = cube_bakes[case, False]
+    apart, offs = cube_bakes[case, True]
     np.testing.assert_array_equal(packed.sim.crack_roots, apart.sim.crack_roots)
     assert packed.sim.crack_roots.shape[0] > 50
     owner = packed.charts
