@@ -36,8 +36,8 @@ EXPECTED = {"cycloidal.ply": "non_manifold_edges", "no_indices_3storybuilding.gl
 def every_face_has_texels(result) -> None:
     """Every output face has a texel of its own chart that a bilinear sample on it reads
     (``conftest.faces_without_texels``): faces of a texel or two whose simulation faces
-    hit no raster sample (fandisk 1 of 498, the clustered boolean.glb 5 of 310 at 96²
-    before) are drawn conservatively into their nearest free texel."""
+    hit no raster sample (before: the clustered boolean.glb 5 of 310, cycloidal.ply 2 of
+    244 at 96²) are drawn conservatively into their nearest free texel."""
     missing = faces_without_texels(result)
     assert missing.size == 0, f"{missing.size} of {result.L.faces.shape[0]} faces get no texel"
     L = result.L
