@@ -26,6 +26,10 @@ Conventions.
   ones, e.g. ``uv[faces].reshape(-1, 2)``, ``np.repeat(face_values, 3, axis=0)``,
   ``faces = np.arange(3 M).reshape(M, 3)``).
 * Where faces overlap in UV the later face (higher index) wins at each sample.
+* Owners (``owner=``, a UV chart per face, and optionally a ``prior`` owner per texel):
+  each texel averages only its owner's samples, and a face of the prior owner wins its
+  texel's samples over other owners' faces whatever the order (a depth test), so no texel
+  mixes two charts (:mod:`baker.pipeline.charts`).
 
 Approach.  Corner positions are converted to supersampled pixel units in float64 and snapped
 to the GL's sub-pixel grid (1/256 pixel on llvmpipe); attribute data are computed per face

@@ -144,6 +144,22 @@ def test_prior_owner_decides_and_an_unsampled_texel_stays_its_owners(gl):
         rasterize(uv, attrs, faces, res, prior=prior)
 
 
+def test_owned_raster_does_not_depend_on_the_tiling(gl):
+    pos, faces, uv, _, cube_face = packed_cube(spread=False)
+    tri = uv[faces].reshape(-1, 2)
+    flat = np.arange(tri.shape[0]).reshape(-1, 3)
+    attrs = np.random.default_rng(1).random((tri.shape[0], 2)).astype(np.float32)
+    prior = chart_owners(faces, uv, cube_face, R, 2)
+    prior[prior == 3] = -1                              # some texels decided by the samples
+    one = rasterize(tri, attrs, flat, R, supersample=2, owner=cube_face, prior=prior)
+    tiled = rasterize(tri, attrs, flat, R, supersample=2, owner=cube_face, prior=prior,
+                      tile_size=23)
+    np.testing.assert_array_equal(tiled.values, one.values)
+    np.testing.assert_array_equal(tiled.coverage, one.coverage)
+    np.testing.assert_array_equal(tiled.owner, one.owner)
+    np.testing.assert_array_equal(one.owner[prior >= 0], prior[prior >= 0])
+
+
 def test_chart_owners_of_the_packed_cube_follow_its_charts(gl):
     pos, faces, uv, _, cube_face = packed_cube(spread=False)
     own = chart_owners(faces, uv, cube_face, R, 2)
