@@ -106,9 +106,9 @@ def fill_faces_without_texels(values: np.ndarray, coverage: np.ndarray, owner: n
                               neutral: np.ndarray) -> np.ndarray:
     """Give every L face a texel of its own chart; returns the faces that still have none.
 
-    A face *has a texel* when a texel its UV triangle touches (conservatively: the
-    texel's square meets the triangle) is covered by its chart (``coverage`` > 0 and
-    ``owner`` = its chart) — first tried at the texel of its UV centroid.  For a face
+    A face *has a texel* when a texel covered by its chart (``coverage`` > 0 and
+    ``owner`` = its chart) is in the bilinear footprint of its UV centroid or touched by
+    its UV triangle (conservatively: the texel's square meets the triangle).  For a face
     without one, the touched texels that nothing covers are candidates; the one nearest
     the centroid (ties: row-major first) gets the face's drawn triangles (``draw_*`` with
     ``draw_l_face`` = the face) drawn conservatively — their values at the nearest point
@@ -129,6 +129,13 @@ def fill_faces_without_texels(values: np.ndarray, coverage: np.ndarray, owner: n
     cx = np.clip(np.floor(c[:, 0]).astype(np.int64), 0, W - 1)
     cy = np.clip(np.floor(c[:, 1]).astype(np.int64), 0, H - 1)
     has = (coverage[cy, cx] > 0) & (owner[cy, cx] == charts)
+    # or a texel of its chart in the bilinear footprint of its centroid (no GL needed)
+    x0 = np.floor(c[:, 0] - 0.5).astype(np.int64)
+    y0 = np.floor(c[:, 1] - 0.5).astype(np.int64)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            x, y = np.clip(x0 + dx, 0, W - 1), np.clip(y0 + dy, 0, H - 1)
+            has |= (coverage[y, x] > 0) & (owner[y, x] == charts)
     missing = np.flatnonzero(~has)
     if missing.size == 0:
         return missing
