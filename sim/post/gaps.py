@@ -236,6 +236,12 @@ class GapShape:
     min_fraction : float in [0, 1) — every crack opens at least this fraction of the
         widest opening (before the taper at its tips): an artistic floor for cracks that
         formed late or in a lightly relaxed pass (Fig. 9's letters), 0 by default.
+    outlier_factor : float > 0 or None — a crack vertex's displacement is limited to this
+        many times the 90th percentile of the crack vertices' (None: no limit).  A few
+        vertices that hang on one face (a spike cut out by crossing cracks) accumulate
+        tens of times the typical displacement (Eq. 15 sums it over the whole run, and
+        nothing holds such a corner); unlimited, they would set the widest opening, so
+        every other gap would be scaled down to a hairline and they would open as stars.
     """
 
     smooth_edges: float = 4.0
@@ -243,6 +249,7 @@ class GapShape:
     spread_rings: int = 3
     hold_boundary: bool = True
     min_fraction: float = 0.0
+    outlier_factor: float | None = 1.5
 
     def __post_init__(self):
         if not (math.isfinite(self.smooth_edges) and self.smooth_edges >= 0):
@@ -252,6 +259,10 @@ class GapShape:
         if int(self.spread_rings) != self.spread_rings or self.spread_rings < 0:
             raise ValueError(f"GapShape.spread_rings: expected an integer ≥ 0, got "
                              f"{self.spread_rings!r}")
+        if self.outlier_factor is not None and not (math.isfinite(self.outlier_factor)
+                                                    and self.outlier_factor > 0):
+            raise ValueError(f"GapShape.outlier_factor: expected None or > 0, got "
+                             f"{self.outlier_factor!r}")
         if not 0.0 <= self.min_fraction < 1.0:
             raise ValueError(f"GapShape.min_fraction: expected a fraction in [0, 1), got "
                              f"{self.min_fraction!r}")
@@ -296,6 +307,23 @@ def open_boundary_hold(result: SimResult, vectors: np.ndarray) -> np.ndarray:
     return out
 
 
+def limit_outliers(result: SimResult, t: np.ndarray, factor: float) -> np.ndarray:
+    """(N, 3) ``t`` with every crack vertex's vector shortened to at most ``factor`` × the
+    90th percentile of the crack vertices' lengths (:class:`GapShape` ``outlier_factor``)."""
+    sides = np.concatenate([result.crack_side_a.ravel(), result.crack_side_b.ravel()])
+    cv = np.unique(sides[sides >= 0])
+    if cv.size == 0:
+        return t
+    mag = np.linalg.norm(t[cv], axis=1)
+    cap = factor * float(np.quantile(mag, 0.9))
+    over = mag > cap
+    if cap <= 0 or not np.any(over):
+        return t
+    out = t.copy()
+    out[cv[over]] *= (cap / mag[over])[:, None]
+    return out
+
+
 def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.ndarray:
     """(N, 3) on-surface displacement whose crack openings are smooth and tapered.
 
@@ -327,6 +355,8 @@ def shaped_displacement(result: SimResult, shape: GapShape = GapShape()) -> np.n
     E = result.crack_roots.shape[0]
     if E == 0:
         return t
+    if shape.outlier_factor is not None:
+        t = limit_outliers(result, t, shape.outlier_factor)
     P = result.positions
     N = P.shape[0]
     roots = result.crack_roots

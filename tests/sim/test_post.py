@@ -575,3 +575,26 @@ def test_gap_floor_opens_every_crack_at_least_that_wide(mud, h):
     tip_edges, pairs = _tips_and_far_pairs(mud, h)
     far = np.setdiff1d(np.unique(pairs), tip_edges)
     assert op[far].min() > 0.3 and math.isclose(op.max(), 1.0, rel_tol=1e-9)
+
+
+def test_a_runaway_vertex_does_not_shrink_every_gap(mud, h):
+    """GapShape.outlier_factor: one crack vertex with 60× the typical displacement (as a
+    corner hanging on one face accumulates, Eq. 15) must not set the widest opening —
+    the other cracks keep their widths instead of becoming hairlines (without the limit
+    they shrink several-fold)."""
+    shape = post.GapShape()
+    base = post.crack_openings(mud, post.widen_to(mud, 0.5 * h, shape=shape).positions)
+    sides = np.unique(np.concatenate([mud.crack_side_a.ravel(), mud.crack_side_b.ravel()]))
+    sides = sides[sides >= 0]
+    v = int(sides[np.argmin(np.linalg.norm(mud.positions[sides, :2], axis=1))])  # inside
+    disp = mud.displacement.copy()
+    typical = np.median(np.linalg.norm(disp[sides], axis=1))
+    disp[v] += 60.0 * typical * np.array([0.6, 0.8, 0.0])
+    bad = dataclasses.replace(mud, displacement=disp)
+    kept = post.crack_openings(bad, post.widen_to(bad, 0.5 * h, shape=shape).positions)
+    lost = post.crack_openings(bad, post.widen_to(
+        bad, 0.5 * h, shape=dataclasses.replace(shape, outlier_factor=None)).positions)
+    assert np.median(kept) > 0.7 * np.median(base)
+    assert np.median(lost) < 0.5 * np.median(base)
+    with pytest.raises(ValueError, match="outlier_factor"):
+        post.GapShape(outlier_factor=0.0)
