@@ -43,8 +43,10 @@ relaxation by ``(h_ref / h)²`` (pure diffusion time).  Give ``reference_edge_le
 apply this; without it the times are used as given, and a pattern keeps its size in
 units of triangles instead.
 
-Stop conditions: no node above τ (and no stress rate that could raise one), the event
-limit, the relaxation-step limit, or the wall-clock budget.
+Stop conditions: no node above τ (and no stress rate that could raise one), a stress rate
+that has raised the stress by :data:`STALL_TAUS` × τ since the last event without one
+(``"stalled"``: the nodes that still fail are blocked — their fans cannot be split), the
+event limit, the relaxation-step limit, or the wall-clock budget.
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ OPEN_BOUNDARIES = ("free", "symmetric")
 # enough to pay (0.1) changes the pattern.  It stays opt-in until one is both.
 ACTIVE_TOL: float | None = None
 FIXED_HOLDS = ("all", "along")
+STALL_TAUS = 4.0  #: a rate-driven pass stops after raising the stress this many τ without an event
 INTEGRATORS = ("euler", "chebyshev")
 
 
@@ -388,6 +391,14 @@ class Simulation:
             self._cheb = ChebyshevRelaxation(m, params.damping)
         t_event = params.relax_time_per_event * ratio
         t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
+        # Waiting for a stress rate to fail a node stops once the rate has added STALL_TAUS
+        # toughnesses everywhere with no event: what still does not crack is blocked (its
+        # fan cannot be split, e.g. a shattered tile) and would idle until max_relax_steps.
+        r = m.rate
+        peak_rate = float(np.sqrt((r[:, 0] ** 2 + r[:, 1] ** 2 + 2 * r[:, 2] ** 2).max())) \
+            if with_rate and m.n_faces else 0.0
+        stall = STALL_TAUS * params.toughness / peak_rate if peak_rate > 0 else math.inf
+        idle = 0.0
         self._steps_left = params.max_relax_steps
         self._relax_for(params.relax_time_initial * ratio * ratio, dt, with_rate)
         sep = params.min_crack_separation * m.mean_edge_length
@@ -405,7 +416,10 @@ class Simulation:
             if order.size == 0:
                 if not with_rate:
                     return self._stop("relaxed")
+                if idle >= stall:
+                    return self._stop("stalled")
                 self._relax_for(t_idle, dt, with_rate)
+                idle += t_idle
                 continue
             picked = 0
             picked_pos = np.empty((0, 3))
@@ -441,6 +455,8 @@ class Simulation:
                 # guaranteed bound rose above its value at the start of the pass
                 bound = self._bound()
                 dt = self._dt0 * min(1.0, self._bound0 / bound) if bound > 0 else self._dt0
+            if picked:
+                idle = 0.0
             self._relax_for(t_event * max(picked, 1), dt, with_rate)
 
     def _queue(self, lam: np.ndarray, params: SimParams) -> np.ndarray:

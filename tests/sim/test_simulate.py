@@ -201,3 +201,14 @@ def test_multiple_passes_record_pass_index():
     assert set(res.crack_pass.tolist()) == {0, 1}
     assert np.all(np.diff(res.crack_event[np.argsort(res.crack_event, kind="stable")]) >= 0)
     validate(mesh)
+
+
+def test_a_rate_driven_pass_stops_when_nothing_can_crack():
+    """A stress rate on a tiny plane shatters it until no node's fan can be split; the
+    loop then stops ("stalled", after the rate has added STALL_TAUS × τ with no event)
+    instead of idling until max_relax_steps (it did: a 300-triangle glaze tile never
+    finished)."""
+    sim = Simulation(CrackMesh(*primitives.plane(3, rng=1)), 1)
+    reason = sim.run(SimParams(max_relax_steps=20_000), [UniformShrinkage(0.0, rate=1.0)])
+    assert reason == "stalled" and sim.n_events > 10
+    assert sim.n_steps < 2_000
