@@ -9,7 +9,9 @@ columns / rows (the issue's check: ≤ 1.2), per axis —
 ``<preset>_<size>_<map>_<axis>: ratio``; per preset and size the worst map
 (``..._worst``), the median over maps and axes (``..._median``), and the same ratio
 against the four pairs beside the border (``..._near_worst``), which a crack running
-along the border raises as it raises the border's own step.
+along the border raises as it raises the border's own step.  The tiles are cut where
+every map is smooth (``baker.pipeline.tile_cut``), so the ratios are those of the
+shipped maps; ``..._pass`` counts the map-axes at or under 1.2.
 """
 
 from __future__ import annotations
@@ -60,6 +62,8 @@ def main(argv=None) -> int:
                         if len(seeds) == 1:
                             print(f"{name}_{size}_{key}_{axis}: {w / i:.3f}")
                         worst = max(worst, (w / i, f"{key}_{axis}"))
+            passed = sum(x <= 1.2 for x in ratios)
+            print(f"{name}_{size}_pass: {passed}/{len(ratios)}")
             print(f"{name}_{size}_worst: {worst[0]:.3f}")
             print(f"{name}_{size}_worst_map: {worst[1]}")
             print(f"{name}_{size}_median: {np.median(ratios):.3f}")

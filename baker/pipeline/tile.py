@@ -3,7 +3,8 @@
     simulate on a periodic S (sim: ``period=(Lx, Ly)``) → finish, widen, walls, curl →
     draw S at its unwrapped corners with periodic copies (:mod:`.tile_draw`) →
     rasterise the tile [0, Lx) × [0, Ly) → fill the few uncovered texels on the torus →
-    maps (the AO blur wraps)
+    maps (the AO blur wraps) → cut the torus where every map is smooth (:mod:`.tile_cut`:
+    maps rolled by whole texels, the crack record moved with them)
 
 No input mesh: the tile is the domain.  Sizes are physical: :class:`TileSpec` gives the
 tile's size in world units and the simulation's triangle count, so S's mean edge h — and
@@ -38,6 +39,7 @@ from .params import check_params, param
 from .settings import BakeSettings, Pass
 from .simulate import post_process
 from .tangents import tangent_frames
+from .tile_cut import choose_cut, roll, roll_maps, shift_record
 from .tile_draw import fill_uncovered, periodic_copies, periodic_segments, unwrapped_param_mesh
 
 ASPECTS = ("1:1", "2:1")
@@ -195,7 +197,8 @@ def bake_tile(*, passes: Sequence[Pass], settings: BakeSettings = BakeSettings()
     BakeResult
         ``period`` (Lx, Ly) set, ``L`` the 2 × 2 material sample, maps of the tile,
         ``coverage`` of the tile (≈ 1 everywhere), ``sim`` the crack record on the torus
-        (positions in [0, Lx) × [0, Ly)).
+        (positions in [0, Lx) × [0, Ly), moved with the maps' cut: drawn again with
+        :func:`draw_tile` it gives the maps).
     """
     from .bake import BakeResult
     from .tile_sim import simulate_tile
@@ -235,5 +238,9 @@ def bake_tile(*, passes: Sequence[Pass], settings: BakeSettings = BakeSettings()
     t = time.perf_counter()
     maps = finish_maps(vals, settings, h, wrap=True)
     timings["maps"] = time.perf_counter() - t
+    t = time.perf_counter()
+    cut = choose_cut(m.texels for m in maps.values())
+    maps, cov, res = roll_maps(maps, cut), roll(cov, cut), shift_record(res, cut, hw)
+    timings["cut"] = time.perf_counter() - t
     return BakeResult(name, sample_plane(period), res, maps, cov, cracked.openings, settings,
                       {}, (), timings, period=period)

@@ -109,7 +109,9 @@ def test_claims_quick():
 def test_tile_seams_quick():
     f = figures(run("tile_seams.py", "--quick", "--presets", "mud,wood-grain"))
     for name in ("mud", "wood-grain"):
-        assert 0 < float(f[f"{name}_64_median"]) < 100
+        assert 0 <= float(f[f"{name}_64_median"]) <= float(f[f"{name}_64_worst"]) <= 1.2
+        passed, total = map(int, f[f"{name}_64_pass"].split("/"))
+        assert passed == total > 10  # the shipped maps pass the seam check
         assert f"{name}_64_crack_mask_x" in f
 
 

@@ -4,16 +4,19 @@ whole tile is covered, the crack graph is periodic, and sizes are world sizes.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from baker.app.api import bake_asset
 from baker.package.gather import gather
 from baker.pipeline import tile as tile_mod
+from baker.pipeline import tile_cut
 from baker.pipeline.maps import finish_maps
 from baker.pipeline.simulate import post_process
 from baker.pipeline.tile_draw import seam_steps
-from sim import geometry
+from sim import geometry, periodic
 
 pytestmark = pytest.mark.usefixtures("gl")
 
@@ -74,21 +77,86 @@ def _seam_ratios(maps) -> list[float]:
     return out
 
 
-def test_seam_steps_of_all_tiling_presets(tiles):
-    """The issue's seam check — mean absolute step across the wrap ≤ 1.2 × the mean step
-    between neighbouring interior columns / rows — pooled over every map, axis and tiling
-    preset at 256² (the median ratio).  One border of one map is a single column of a
-    dozen crack crossings: a crack that runs along the border, or meets others there,
-    triples its step without any seam, and every map of that preset sees the same crack
-    (the exact check is the roll test above; tools/tile_seams.py reports every figure).
-    Pooled, a systematic seam shows: the same maps with a real seam fail."""
+def _bake_h(name: str, baked) -> float:
+    """S's mean edge as the bake measured it: on the periodic mesh before cracking."""
+    period = baked.result.period
+    S = periodic.periodic_mesh(period, tile_mod.tile_edge(period, TILING[name]), seed=1)
+    return periodic.crack_mesh(S, period).mean_edge_length
+
+
+def _draw_maps(baked, h, res=None, resolution=None):
+    """The record ``res`` (default: the shipped one) drawn with the border at the maps'
+    border, as the bake draws it, before the cut."""
+    r = baked.result
+    res = r.sim if res is None else res
+    settings = r.settings
+    if resolution is not None:
+        settings = dataclasses.replace(settings, resolution=resolution)
+    hw = tile_mod.TileSpec(aspect="1:1", resolution=settings.resolution).map_size(settings)
+    vals, cov = tile_mod.draw_tile(res, post_process(res, settings, h), settings, r.period, hw)
+    return finish_maps(vals, settings, h, wrap=True), cov
+
+
+@pytest.mark.parametrize("name", list(TILING))
+def test_every_map_passes_the_seam_check(tiles, name):
+    """The issue's check, literally: for every map of the tile, the mean absolute step
+    across the wrap (last column → first, last row → first) is at most 1.2 × the mean step
+    between neighbouring interior columns / rows.  The tile is cut where every map is
+    smooth (baker.pipeline.tile_cut); without that, one crack along the cut fails it."""
+    for key, m in tiles[name].result.maps.items():
+        for axis, (wrap, interior, _) in seam_steps(m.texels).items():
+            if interior > 1e-9:
+                assert wrap <= 1.2 * interior, (key, axis, wrap / interior)
+
+
+def test_every_map_passes_the_seam_check_at_512(tiles):
+    """The same at 512²: every preset's crack record drawn at twice the resolution and cut."""
+    for name, baked in tiles.items():
+        maps, cov = _draw_maps(baked, _bake_h(name, baked), resolution=512)
+        assert cov.min() > 0.99
+        maps = tile_cut.roll_maps(maps, tile_cut.choose_cut(m.texels for m in maps.values()))
+        for key, m in maps.items():
+            assert m.texels.shape[:2] == (512, 512)
+            for axis, (wrap, interior, _) in seam_steps(m.texels).items():
+                if interior > 1e-9:
+                    assert wrap <= 1.2 * interior, (name, key, axis, wrap / interior)
+
+
+@pytest.mark.parametrize("name", list(TILING))
+def test_the_shipped_record_drawn_again_gives_the_shipped_maps(tiles, name):
+    """The crack record (cracks.json, the time-lapse frames) moved with the cut: drawn again
+    with the tile's border at the maps' border it gives the shipped maps — which a drawing
+    seam at the border, or a cut applied to the maps only, would break."""
+    baked = tiles[name]
+    again, _ = _draw_maps(baked, _bake_h(name, baked))
+    for key, m in baked.result.maps.items():
+        a, b = m.values(), again[key].values()
+        scale = max(float(np.abs(a).max()), 1e-12)
+        diff = np.abs(a - b) / scale  # float rounding of the moved positions: a step or two
+        assert diff.mean() < 1e-4 and diff.max() < 0.02, key
+
+
+def test_the_cut_is_what_passes_the_check(tiles, monkeypatch):
+    """Cut at the simulation's own origin the mud tile fails the check (a crack runs along
+    the cut); the chosen cut is those maps rolled by whole texels."""
+    monkeypatch.setattr(tile_mod, "choose_cut", lambda maps: (0, 0))
+    plain = bake_asset(None, "mud", seed=1, tile=True,
+                       overrides=[f"tile.resolution={RES}", f"tile.triangles={TILING['mud']}"])
+    maps = plain.result.maps
+    assert max(_seam_ratios(m.texels for m in maps.values())) > 1.2
+    cut = tile_cut.choose_cut(m.texels for m in maps.values())
+    assert cut != (0, 0)
+    for key, m in tile_cut.roll_maps(maps, cut).items():
+        assert np.array_equal(m.texels, tiles["mud"].result.maps[key].texels), key
+
+
+def test_the_seam_statistic_sees_a_real_seam(tiles):
+    """The statistic has the power to see a seam: the maps of every tiling preset cropped
+    to three quarters of the tile (a crop of a pattern does not tile) fail it."""
     maps = [m.texels for t in tiles.values() for m in t.result.maps.values()]
     ratios = _seam_ratios(maps)
-    assert len(ratios) > 80
-    assert np.median(ratios) <= 1.0, sorted(ratios)[-5:]
-    # a seam: each map's right half is its left half moved down a third of the tile
-    seamed = [np.concatenate([t[:, : RES // 2], np.roll(t, RES // 3, axis=0)[:, RES // 2:]],
-                             axis=1) for t in maps]
+    assert len(ratios) > 80 and max(ratios) <= 1.2
+    seamed = [t[: RES * 3 // 4, : RES * 3 // 4] for t in maps]
     assert np.median(_seam_ratios(seamed)) > 1.2
 
 
