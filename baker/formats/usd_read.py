@@ -15,6 +15,10 @@ the connected output channel, ``sourceColorSpace``, ``scale`` and ``bias``).
 The only pxr importers are this module, :mod:`baker.formats.usd_write` and
 :mod:`baker.formats.usd_validate`.  Problems raise :class:`UsdReadError` (a
 ``ValueError``) naming the file.
+
+``extras`` are the crackbake metadata the writer stores on the stage's default prim
+(``customData["crackbake"]["extras"]``: preset, seed, a tile's period and copies), as plain
+Python values (arrays as lists); empty for a stage without them.
 """
 
 from __future__ import annotations
@@ -56,7 +60,8 @@ class UsdMesh:
     convention (zeros without ``st``), ``tangents`` (3T, 4) with w = ±1 or None;
     ``world`` the 4×4 local-to-world transform (column convention) that also turns a
     Z-up stage Y-up; ``surface``: input name → :class:`UsdTexture` or a constant (None
-    when unset), empty without a bound UsdPreviewSurface."""
+    when unset), empty without a bound UsdPreviewSurface; ``extras`` the stage's crackbake
+    metadata (module notes)."""
 
     points: np.ndarray
     corner_vertex: np.ndarray
@@ -65,6 +70,7 @@ class UsdMesh:
     tangents: np.ndarray | None
     world: np.ndarray
     surface: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
 
 
 def read_usd_mesh(path) -> UsdMesh:
@@ -89,7 +95,30 @@ def read_usd_mesh(path) -> UsdMesh:
     world = np.asarray(UsdGeom.Xformable(mesh).ComputeLocalToWorldTransform(t), np.float64).T
     if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
         world = _Z_UP_TO_Y_UP @ world
-    return UsdMesh(points, corner_vertex, nrm, uv, tan, world, _surface(p, mesh))
+    return UsdMesh(points, corner_vertex, nrm, uv, tan, world, _surface(p, mesh),
+                   _extras(stage))
+
+
+def _extras(stage) -> dict:
+    """The default prim's ``customData["crackbake"]["extras"]`` as plain values."""
+    prim = stage.GetDefaultPrim()
+    if not prim:
+        return {}
+    data = prim.GetCustomDataByKey("crackbake")
+    extras = data.get("extras") if isinstance(data, dict) else None
+    return _plain(extras) if isinstance(extras, dict) else {}
+
+
+def _plain(value):
+    """A custom-data value (dicts, Vt arrays, scalars) as plain Python."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (str, bytes, bool, int, float)):
+        return value
+    try:
+        return [_plain(v) for v in value]
+    except TypeError:
+        return value
 
 
 def _corners(p: Path, mesh, t):

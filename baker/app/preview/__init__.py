@@ -10,8 +10,9 @@ Errors: :class:`PreviewError` (a ``ValueError``) names the file for a missing, u
 or unsupported file; :class:`baker.pipeline.raster.EGLUnavailable` propagates when no GL
 context can be made.
 
-A tileable material (``crackbake bake --tile``) is shown as its tile repeated 3 × 3 on a
-plane, so the seams can be seen.
+A tileable material (``crackbake bake --tile``, glTF or USD) is shown as its tile repeated
+3 × 3 on a plane, seen from :data:`TILE_ELEVATION_DEG` above the horizon instead of the
+turntable's 15°: from that low the far tiles are a sliver and the repeat cannot be seen.
 """
 
 from __future__ import annotations
@@ -22,11 +23,15 @@ import numpy as np
 
 from baker.formats.images import write_png8
 
-from .render import BACKGROUND, render_views
+from .render import BACKGROUND, ELEVATION_DEG, render_views
 from .scene import PreviewError, Scene, load_scene, repeat_tile
 
 #: How many times a tileable material's tile is shown per side.
 TILE_REPEAT = 3
+#: Camera elevation for a tile, degrees: high enough that all nine tiles are seen nearly
+#: face on (the far row about 4/5 the height of the near one; at 15° the plane is a band
+#: an eighth of the view), low enough that the lit relief still reads.
+TILE_ELEVATION_DEG = 60.0
 
 __all__ = ["BACKGROUND", "PreviewError", "Scene", "encode_srgb", "load_scene", "render_preview"]
 
@@ -70,9 +75,11 @@ def render_preview(path, out_png, *, size: int = 512, views: int = 4) -> Path:
     if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
         raise ValueError(f"views: expected an integer ≥ 1, got {views!r}")
     scene = load_scene(Path(path))
-    if "tile" in scene.extras:  # a tileable material: its tile repeated 3 × 3
+    elevation = ELEVATION_DEG
+    if "tile" in scene.extras:  # a tileable material: its tile repeated 3 × 3, from above
         scene = repeat_tile(scene, TILE_REPEAT)
-    linear = render_views(scene, int(size), int(views))
+        elevation = TILE_ELEVATION_DEG
+    linear = render_views(scene, int(size), int(views), elevation)
     out = Path(out_png)
     write_png8(out, encode_srgb(linear), "sRGB")
     return out

@@ -8,7 +8,7 @@ texture (decoded by the GL, mipmaps built in linear), the normal is ``TBN · n``
 weaker fill (right, below) and an ambient term scaled by occlusion, plus a Blinn-Phong
 specular whose exponent and strength fall with roughness (F0 = 0.04, mixed to the base
 colour by ``metallic``).  The camera frames the bounding sphere (30° vertical field of
-view, 15° elevation) at azimuths ``30° + 360° k / views`` about +Y.  Each view is drawn
+view, 15° elevation; a caller may raise it, as the preview of a tile does) at azimuths ``30° + 360° k / views`` about +Y.  Each view is drawn
 with 4× MSAA (when the GL offers it) at 2× the output size into a float32 target,
 box-filtered 2 × 2.  The background is the constant :data:`BACKGROUND` (linear).
 
@@ -96,8 +96,10 @@ def _upload(ctx, tex: Texture | None, fallback) -> object:
     return t
 
 
-def render_views(scene: Scene, size: int, views: int) -> np.ndarray:
-    """Linear RGB (size, size · views, 3) float64 of ``scene`` from ``views`` azimuths."""
+def render_views(scene: Scene, size: int, views: int,
+                 elevation_deg: float = ELEVATION_DEG) -> np.ndarray:
+    """Linear RGB (size, size · views, 3) float64 of ``scene`` from ``views`` azimuths,
+    the camera ``elevation_deg`` above the horizon (default: the turntable's)."""
     import moderngl
 
     from baker.pipeline.raster import gl_context
@@ -164,7 +166,7 @@ def render_views(scene: Scene, size: int, views: int) -> np.ndarray:
         dist = radius / math.sin(math.radians(FOV_DEG) / 2.0) * 1.08
         near, far = max(dist - radius * 1.5, dist * 1e-3), dist + radius * 1.5
         proj = _perspective(FOV_DEG, 1.0, near, far)
-        elev = math.radians(ELEVATION_DEG)
+        elev = math.radians(elevation_deg)
         up = np.array([0.0, 1.0, 0.0])
         out = np.empty((size, size * views, 3), np.float64)
         ctx.enable(moderngl.DEPTH_TEST)

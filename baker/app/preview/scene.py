@@ -9,10 +9,13 @@ a glTF (:mod:`baker.formats.gltf_read`) or USD (:mod:`baker.formats.usd_read`) a
   ``extras.crackbake.normal_green_down`` flips green), ``occlusionTexture`` (R,
   ``strength``) and ``metallicRoughnessTexture`` (G, B) × factors.  The ``LINES`` crack
   mesh is not drawn: the cracks are already in the textures.  A tileable material's
-  sample (root ``extras.crackbake.tile``) is shown repeated 3 × 3 (:func:`repeat_tile`).
+  sample (root ``extras.crackbake.tile``, or in USD the default prim's custom data) is
+  shown repeated 3 × 3 (:func:`repeat_tile`).
 * **USD**: the first ``UsdGeom.Mesh`` (world transform, Z-up turned Y-up) and its bound
   ``UsdPreviewSurface``: ``diffuseColor``, ``normal`` (the texture's ``scale`` / ``bias``),
-  ``occlusion``, ``roughness`` and ``metallic``, each a texture channel or a constant.
+  ``occlusion``, ``roughness`` and ``metallic``, each a texture channel or a constant; the
+  default prim's ``customData["crackbake"]["extras"]`` (a tile's sample: ``tile``) as
+  ``extras``.
 
 Images are decoded with :func:`baker.formats.images.decode_image`.
 """
@@ -237,7 +240,7 @@ def _from_usd(p: Path) -> Scene:
     if nrm is None:   # smooth normals over the shared points
         nrm = _vertex_normals(m.points, m.corner_vertex.reshape(-1, 3))[m.corner_vertex]
     pos, nrm, tan = _transform(m.points[m.corner_vertex], nrm, m.tangents, m.world)
-    s = Scene(positions=pos, normals=nrm, tangents=tan, uv=m.uv)
+    s = Scene(positions=pos, normals=nrm, tangents=tan, uv=m.uv, extras=dict(m.extras))
     if not m.surface:
         return s
     images: dict[str, np.ndarray] = {}

@@ -102,3 +102,26 @@ def test_preview_of_a_tile_repeats_it_three_by_three(mud_tile, tmp_path):
     out = render_preview(mud_tile["assets"]["glb"], tmp_path / "p.png", size=64, views=1)
     img = read_image(out)[0]
     assert img.shape[:2] == (64, 64) and img.std() > 0.01
+
+
+def test_preview_of_a_usd_tile_repeats_it_too_seen_from_above(mud_tile, tmp_path):
+    """The USD material is recognised as a tile (the default prim's custom data), shown
+    3 × 3 like the glTF sample — the same picture — and from high enough that the nine
+    tiles fill the view rather than a band along the horizon."""
+    from baker.app.preview import (BACKGROUND, TILE_ELEVATION_DEG, TILE_REPEAT, load_scene,
+                                   render_preview, repeat_tile)
+    from baker.app.preview.render import ELEVATION_DEG, render_views
+
+    scene = load_scene(Path(mud_tile["assets"]["usda"]))
+    assert scene.extras["tile"] == {"period": [1.0, 1.0], "copies": 2}
+    a = read_image(render_preview(mud_tile["assets"]["usda"], tmp_path / "u.png", size=64,
+                                  views=2))[0]
+    b = read_image(render_preview(mud_tile["assets"]["glb"], tmp_path / "g.png", size=64,
+                                  views=2))[0]
+    assert np.percentile(np.abs(a - b), 99.9) <= 2.0 / 255.0
+
+    def shown(elevation):  # fraction of the view the plane covers
+        img = render_views(repeat_tile(scene, TILE_REPEAT), 64, 1, elevation)
+        return (np.abs(img - np.asarray(BACKGROUND)).max(axis=2) > 1e-3).mean()
+
+    assert shown(TILE_ELEVATION_DEG) > 0.3 > 2 * shown(ELEVATION_DEG)
