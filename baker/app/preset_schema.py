@@ -285,8 +285,9 @@ def _reason(exc: Exception) -> str:
 def construct(file: str, section: str, factory: Callable, params: dict[str, Param], table,
               allow: tuple[str, ...] = ()):
     """Check ``table`` against ``params`` and call ``factory(**values)``; returns
-    (object, values).  Every problem is a PresetError on ``section.<key>`` (the key to
-    blame found by :func:`_blame`, never read from the exception's text)."""
+    (object, values).  Every problem is a PresetError on ``section.<key>``: the field a
+    :class:`~baker.pipeline.params.FieldError` names, else the key to blame found by
+    :func:`_blame` — never read from the exception's text."""
     if not isinstance(table, dict):
         raise PresetError(file, section, f"expected a table, got {describe(table)}")
     values = {}
@@ -303,7 +304,8 @@ def construct(file: str, section: str, factory: Callable, params: dict[str, Para
     try:
         return factory(**values), values
     except (ValueError, TypeError) as exc:
-        key = _blame(factory, params, values)
+        key = getattr(exc, "field", None)  # a cross-field check that names its field
+        key = key if key in params else _blame(factory, params, values)
         raise PresetError(file, f"{section}.{key}" if key else section, _reason(exc)) from None
 
 

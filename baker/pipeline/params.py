@@ -52,6 +52,16 @@ class Allowed:
         return f"None or {text}" if self.optional else text
 
 
+class FieldError(ValueError):
+    """A value refused by a check across fields (``__post_init__``) that knows which field is
+    wrong: ``field`` names it, so a caller need not guess which of the fields involved to
+    blame (the preset loader names ``section.field``)."""
+
+    def __init__(self, message: str, field: str):
+        super().__init__(message)
+        self.field = field
+
+
 def param(default, *, gt=None, ge=None, lt=None, le=None, choices=None, finite=False,
           optional=False):
     """A dataclass field with ``default`` and the values it allows (see :class:`Allowed`)."""

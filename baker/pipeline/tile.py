@@ -35,7 +35,7 @@ from . import raster
 from .assembly import crack_line_segments, surface_and_walls
 from .maps import CH_AGE, CH_MASK, CH_NZ, N_CHANNELS, finish_maps
 from .output_mesh import OutputMesh
-from .params import check_params, param
+from .params import FieldError, check_params, param
 from .settings import BakeSettings, Pass
 from .simulate import post_process
 from .tangents import tangent_frames
@@ -75,14 +75,14 @@ class TileSpec:
     def __post_init__(self):
         check_params(self)
         if self.aspect == "2:1" and self.resolution is not None and self.resolution % 2:
-            raise ValueError(f"TileSpec.resolution: expected an even width for aspect 2:1, "
-                             f"got {self.resolution!r}")
+            raise FieldError(f"TileSpec.resolution: expected an even width for aspect 2:1, "
+                             f"got {self.resolution!r}", "resolution")
         if self.triangles is not None:
             least = min_triangles(self.ratio)
             if self.triangles < least:
-                raise ValueError(f"TileSpec.triangles: expected ≥ {least} for aspect "
+                raise FieldError(f"TileSpec.triangles: expected ≥ {least} for aspect "
                                  f"{self.aspect} (the torus needs {MIN_EDGES_PER_PERIOD:g} edges "
-                                 f"across its short side), got {self.triangles!r}")
+                                 f"across its short side), got {self.triangles!r}", "triangles")
 
     @property
     def period(self) -> tuple[float, float]:

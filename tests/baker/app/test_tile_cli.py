@@ -78,6 +78,21 @@ def test_presets_whose_field_is_not_periodic_refuse(tmp_path, capsys, preset, wh
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("setting, key, expected", [
+    ("tile.triangles=300", "tile.triangles", "expected ≥ 463 for aspect 2:1"),
+    ("tile.resolution=255", "tile.resolution", "expected an even width for aspect 2:1")])
+def test_a_bad_wide_tile_names_the_field_that_is_wrong(tmp_path, capsys, setting, key,
+                                                      expected):
+    """A value that is wrong only together with ``aspect = "2:1"`` is blamed on itself,
+    not on the aspect (which is fine, and the same value with it is what was asked)."""
+    rc = main(["bake", "--preset", "mud", "--tile", "--out", str(tmp_path), "--set",
+               "tile.aspect='2:1'", "--set", setting, "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{key}: {expected}" in err and "tile.aspect" not in err, err
+    assert not list(tmp_path.iterdir())
+
+
 def test_an_image_that_does_not_tile_refuses(tmp_path, capsys):
     from baker.formats.images import write_image
 
