@@ -28,10 +28,6 @@ from baker.app.api import bake_asset  # noqa: E402
 from baker.app.presets import list_presets, load_preset  # noqa: E402
 from baker.pipeline.tile_draw import seam_steps  # noqa: E402
 
-#: The glaze makes thousands of events per thousand triangles: fewer of them.
-TRIANGLE_SCALE = {"crackle-glaze": 0.2}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="256,512,2048")
@@ -47,7 +43,7 @@ def main(argv=None) -> int:
     if a.presets:
         names = [n for n in a.presets.split(",") if n in names]
     for name in names:
-        n_tri = max(300, int(tri * TRIANGLE_SCALE.get(name, 1.0)))
+        n_tri = tri
         for size in sizes:
             ratios, near, worst = [], [], (0.0, "")
             for seed in seeds:

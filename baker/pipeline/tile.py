@@ -133,6 +133,22 @@ def tile_settings(settings: BakeSettings, tile: TileSpec, h: float | None = None
     return dataclasses.replace(settings, **kw)
 
 
+def tile_passes(passes: Sequence[Pass], settings: BakeSettings, tile: TileSpec) -> list[Pass]:
+    """The passes of a tile: each pass's event budget (``sim.max_events``, the glaze's stop)
+    scaled by ``tile.triangles / bake.sim_triangles`` (at least 1), so a tile keeps the
+    preset's crack events per simulated triangle — its crack spacing in edge lengths, as for
+    every preset that runs until it relaxes.  Without it a small tile crammed the preset's
+    whole budget into a few hundred triangles: 2,800 glaze events on a 300-triangle torus
+    shatter it (more crack edges than it had edges) until every failing node is blocked,
+    while the stress rate keeps every node failing, so the run idled forever.  The
+    preset's own triangle count (``tile.triangles`` unset) keeps its budget exactly."""
+    if tile.triangles is None or tile.triangles == settings.sim_triangles:
+        return list(passes)
+    ratio = tile.triangles / settings.sim_triangles
+    return [dataclasses.replace(p, params=dataclasses.replace(
+        p.params, max_events=max(1, round(p.params.max_events * ratio)))) for p in passes]
+
+
 def tile_edge(period: tuple[float, float], triangles: int) -> float:
     """Edge length of equilateral triangles tiling the Lx × Ly tile in ``triangles``
     (:func:`sim.periodic.edge_for_triangles`)."""
@@ -216,6 +232,7 @@ def bake_tile(*, passes: Sequence[Pass], settings: BakeSettings = BakeSettings()
             progress(stage_name, {})
 
     period = tile.period
+    passes = tile_passes(passes, settings, tile)
     settings = tile_settings(settings, tile)
     stage("load")
     stage("unwrap")

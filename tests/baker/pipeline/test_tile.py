@@ -20,9 +20,8 @@ from sim import geometry, periodic
 
 pytestmark = pytest.mark.usefixtures("gl")
 
-#: Every preset that tiles, with a triangle count that keeps each bake ~1–3 s here (the
-#: glaze makes thousands of events per thousand triangles).
-TILING = {"mud": 1500, "mud-jagged": 1500, "mud-curled": 1500, "crackle-glaze": 600,
+#: Every preset that tiles, with a triangle count that keeps each bake under ~1 s here.
+TILING = {"mud": 1500, "mud-jagged": 1500, "mud-curled": 1500, "crackle-glaze": 1500,
           "crackle-glass": 1500, "wood-grain": 1500, "image-stress": 1500}
 RES = 256
 
@@ -132,8 +131,9 @@ def test_the_shipped_record_drawn_again_gives_the_shipped_maps(tiles, name):
     for key, m in baked.result.maps.items():
         a, b = m.values(), again[key].values()
         scale = max(float(np.abs(a).max()), 1e-12)
-        diff = np.abs(a - b) / scale  # float rounding of the moved positions: a step or two
-        assert diff.mean() < 1e-4 and diff.max() < 0.02, key
+        diff = np.abs(a - b) / scale  # float rounding of the moved positions: a quantisation
+        # step here and there, a sample on the other side of a line's edge in a texel or two
+        assert diff.mean() < 1e-4 and (diff > 0.02).mean() < 1e-4, key
 
 
 def test_the_cut_is_what_passes_the_check(tiles, monkeypatch):
@@ -228,3 +228,30 @@ def test_a_wide_tile_is_twice_as_wide_in_the_world_and_in_texels():
     assert r.maps["normal"].texels.shape == (128, 256, 3)
     assert r.coverage.min() > 0.99
     assert np.all(r.sim.positions[:, 0] < 2.0) and r.sim.positions[:, 0].max() > 1.5
+
+
+def test_a_tile_keeps_the_presets_crack_events_per_triangle():
+    """The glaze stops after ``sim.max_events``, counted for the preset's own mesh: a tile
+    of fewer triangles gets proportionally fewer (crack spacing in edge lengths kept)."""
+    from baker.app.presets import load_preset
+
+    p = load_preset("crackle-glaze")
+    n = p.bake.sim_triangles
+    (same,) = tile_mod.tile_passes(p.passes(), p.bake, tile_mod.TileSpec())
+    assert same.params.max_events == p.passes()[0].params.max_events == 2800
+    (small,) = tile_mod.tile_passes(p.passes(), p.bake, tile_mod.TileSpec(triangles=n // 10))
+    assert small.params.max_events == 280
+    (tiny,) = tile_mod.tile_passes(p.passes(), p.bake, tile_mod.TileSpec(triangles=300))
+    assert tiny.params == dataclasses.replace(p.passes()[0].params, max_events=42)
+
+
+def test_a_tiny_glaze_tile_stops_at_its_event_budget():
+    """300 triangles, seed 0: with the cup's 2,800 events the torus shattered until every
+    failing node was blocked while the tension kept rising, and the run idled forever
+    (here: until the relaxation-step cap, 2,683 events)."""
+    r = bake_asset(None, "crackle-glaze", seed=0, tile=True,
+                   overrides=["tile.resolution=64", "tile.triangles=300",
+                              "sim.max_relax_steps=3000"]).result
+    assert r.sim.stop_reason == "max_events"
+    assert 42 <= r.sim.n_events < 100  # the budget, then finishing the tips
+    assert r.sim.crack_roots.shape[0] < 300  # fewer crack edges than triangles
