@@ -4,12 +4,15 @@ colour chunks each colour space writes, byte determinism, atomic writes."""
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 
 import numpy as np
 import pytest
 from conftest import COLOUR_CHUNKS, SRGB_CHUNKS, png_chunks
 
-from baker.formats.images import read_image, write_exr, write_png8, write_png16
+from baker.formats.images import (RANGE_TOLERANCE, read_image, write_exr, write_png8,
+                                  write_png16)
 
 
 def test_png8_round_trip_and_colour_chunks(tmp_path):
@@ -51,6 +54,42 @@ def test_png16_and_exr_round_trip(tmp_path):
     write_exr(tmp_path / "y.exr", hdr[:, :, 0], "raw")
     back, attrs = read_image(tmp_path / "y.exr")
     np.testing.assert_array_equal(back[:, :, 0], hdr[:, :, 0])
+
+
+def _row_filters(data: bytes) -> set[int]:
+    """The filter type byte of every row of a non-interlaced PNG (IHDR, IDAT inflated)."""
+    pos, idat, ihdr = 8, b"", None
+    while pos < len(data):
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + length]
+        ihdr = body if kind == b"IHDR" else ihdr
+        idat += body if kind == b"IDAT" else b""
+        pos += 12 + length
+    w, h, depth, colour = struct.unpack(">IIBB", ihdr[:10])
+    channels = {0: 1, 4: 2, 2: 3, 6: 4}[colour]
+    raw = zlib.decompress(idat)
+    stride = 1 + w * channels * depth // 8
+    assert len(raw) == h * stride
+    return {raw[r * stride] for r in range(h)}
+
+
+def test_png_rows_use_the_up_filter_and_quantise_to_the_nearest(tmp_path):
+    """The writers ask libpng for the "up" row filter (the adaptive choice among all five
+    is what made encoding slow); the pixels are as before: rint(clip(a, 0, 1) · max)."""
+    rng = np.random.default_rng(8)
+    img = rng.random((33, 17, 3)).astype(np.float32)
+    img[0, 0] = (1.0 + 0.5 * RANGE_TOLERANCE, -0.5 * RANGE_TOLERANCE, 0.5 / 255)  # clipped, tie
+    for name, write, top in (("a.png", write_png8, 255), ("b.png", write_png16, 65535)):
+        write(tmp_path / name, img, "raw")
+        assert _row_filters((tmp_path / name).read_bytes()) == {2}, name  # 2: up
+        back, _ = read_image(tmp_path / name)
+        want = np.rint(np.clip(img.astype(np.float64), 0.0, 1.0) * top)
+        np.testing.assert_array_equal(np.rint(back.astype(np.float64) * top), want)
+    for bad in (np.nan, np.inf, -np.inf, 1.01):
+        img[3, 3, 1] = bad
+        with pytest.raises(ValueError, match="finite|in \\[0, 1\\]"):
+            write_png8(tmp_path / "bad.png", img, "raw")
+    assert not (tmp_path / "bad.png").exists()
 
 
 def test_writers_are_byte_deterministic(tmp_path):
