@@ -39,13 +39,37 @@ def _to_srgb(c):
     return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
+def _levels_8bit(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(indices (H, W) uint8, the 256 levels k / 255 in ``mask``'s dtype) when every texel of
+    ``mask`` is exactly one of them (a mask read back from its 8-bit file), else None."""
+    levels = (np.arange(256) / 255.0).astype(mask.dtype)
+    idx = np.rint(mask * 255.0).clip(0, 255).astype(np.uint8)
+    return (idx, levels) if np.array_equal(levels[idx], mask) else None
+
+
+def _preset_base_color(mask: np.ndarray, colors: MaterialColors) -> np.ndarray:
+    """(…, 3) float32 sRGB: the preset's surface and crack colours blended by ``mask`` (…)
+    in linear light (the same operations as :func:`compose_base_color`'s general path)."""
+    m = mask[..., None].astype(np.float64)
+    lin = (1 - m) * _to_linear(colors.surface) + m * _to_linear(colors.crack)
+    return _to_srgb(lin).astype(np.float32)
+
+
 def compose_base_color(mask: np.ndarray, colors: MaterialColors,
                        texture: np.ndarray | None = None, material=None) -> np.ndarray:
     """(R, R, 3) sRGB base colour: preset colours blended by the crack mask in linear
     light, or the input's own texture (sRGB, any size: resampled nearest to R²) darkened
     in the cracks.  ``material`` (:class:`baker.pipeline.material_transfer.InputMaps`):
     the input's own colour transferred into the atlas replaces the preset's surface
-    colour where the input has one, and the crack colour is composed over it."""
+    colour where the input has one, and the crack colour is composed over it.
+
+    The preset's colours alone depend on the mask only: an 8-bit mask (as shipped) is
+    composed once per level and looked up (the sRGB power was most of a 2048² package)."""
+    if texture is None and material is None:
+        levels = _levels_8bit(mask)
+        if levels is not None:  # one colour per mask level, looked up (exact: same numbers)
+            return _preset_base_color(levels[1], colors)[levels[0]]
+        return _preset_base_color(mask, colors)
     m = mask[..., None].astype(np.float64)
     if texture is None:
         surface = _to_linear(colors.surface)

@@ -126,3 +126,22 @@ def test_readme_profile_table_matches_the_profiles():
     conventions = dict(zip(PROFILES, rows["normal green"]))
     for name, cell in conventions.items():
         assert ("DirectX" in cell) == (get_profile(name).normal_convention == "directx")
+
+
+def test_the_base_colour_of_an_8_bit_mask_is_looked_up_exactly():
+    """The preset's colours depend on the mask only: an 8-bit mask is composed once per
+    level and looked up, bit for bit what composing every texel gives (a mask off the 8-bit
+    levels takes that path)."""
+    from baker.package import material as mat
+
+    rng = np.random.default_rng(3)
+    levels = (rng.integers(0, 256, (64, 48)) / 255.0).astype(np.float32)
+    colors = mat.MaterialColors()
+    assert mat._levels_8bit(levels) is not None
+    looked_up = mat.compose_base_color(levels, colors)
+    assert looked_up.dtype == np.float32 and looked_up.shape == (64, 48, 3)
+    np.testing.assert_array_equal(looked_up, mat._preset_base_color(levels, colors))
+    off = levels + np.float32(1e-4)
+    assert mat._levels_8bit(off) is None
+    np.testing.assert_array_equal(mat.compose_base_color(off, colors),
+                                  mat._preset_base_color(off, colors))
