@@ -228,6 +228,7 @@ def test_a_wide_tile_is_twice_as_wide_in_the_world_and_in_texels():
     assert r.maps["normal"].texels.shape == (128, 256, 3)
     assert r.coverage.min() > 0.99
     assert np.all(r.sim.positions[:, 0] < 2.0) and r.sim.positions[:, 0].max() > 1.5
+    assert max(_seam_ratios(m.texels for m in r.maps.values())) <= 1.2  # cut on 2:1 too
 
 
 def test_a_tile_keeps_the_presets_crack_events_per_triangle():
