@@ -31,19 +31,25 @@ TIP_ANGLE_DEG = 270.0  #: §5: a reflex angle above this between crack edges is 
 
 def material_angle(mesh: CrackMesh, v: int) -> float:
     """Sum of the corner angles of v's faces (degrees): 360 inside, 180 on a straight edge."""
-    if mesh.period is not None:  # minimum-image fan, all faces at once
-        F = mesh.faces[mesh.vf[v]]
-        k = np.argmax(F == v, axis=1)
-        r = np.arange(F.shape[0])
-        a, b = mesh.offset(v, F[r, (k + 1) % 3]), mesh.offset(v, F[r, (k + 2) % 3])
-        c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-        return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).sum())
+    faces = mesh.faces
+    pos = mesh.positions
+    L = mesh.period
+    x0, y0, z0 = pos[v].tolist()
     total = 0.0
-    for f in mesh.vf[v]:
-        fv = mesh.faces[f].tolist()
+    for f in mesh.vf[v]:  # per fan corner on floats: a fan has ~6 faces (numpy's call cost)
+        fv = faces[f].tolist()
         k = fv.index(v)
-        a, b = mesh.offset(v, fv[(k + 1) % 3]), mesh.offset(v, fv[(k + 2) % 3])
-        c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
+        ax, ay, az = pos[fv[(k + 1) % 3]].tolist()
+        bx, by, bz = pos[fv[(k + 2) % 3]].tolist()
+        ax, ay, az, bx, by, bz = ax - x0, ay - y0, az - z0, bx - x0, by - y0, bz - z0
+        if L is not None:  # minimum image (sim.periodic)
+            ax -= L[0] * round(ax / L[0])
+            ay -= L[1] * round(ay / L[1])
+            bx -= L[0] * round(bx / L[0])
+            by -= L[1] * round(by / L[1])
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        nb = math.sqrt(bx * bx + by * by + bz * bz)
+        c = (ax * bx + ay * by + az * bz) / (na * nb)
         total += math.degrees(math.acos(max(-1.0, min(1.0, c))))
     return total
 

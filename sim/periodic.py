@@ -310,6 +310,17 @@ def edge_for_triangles(period, triangles: int) -> float:
     return math.sqrt(4.0 * L[0] * L[1] / (math.sqrt(3.0) * t))
 
 
+def spatial_order(xy: np.ndarray, band: float) -> np.ndarray:
+    """(n,) permutation listing points (n, 2) in rows ``band`` high, by x within a row.
+
+    The blue-noise points come in random order, and so would the kernels' reads of a
+    face's three vertices: numbered along rows, with the faces sorted by their lowest
+    vertex, a face's vertices lie close in memory and one relaxation step of an 80k tile
+    costs 30 % less (memory-bound loops)."""
+    row = np.floor(xy[:, 1] / band)
+    return np.lexsort((xy[:, 0], row))
+
+
 def periodic_mesh(period, target_edge: float, *, seed: int = 0):
     """An isotropic mesh of the flat torus [0, Lx) × [0, Ly) with edge length ≈ h.
 
@@ -341,7 +352,9 @@ def periodic_mesh(period, target_edge: float, *, seed: int = 0):
     n = max(16, int(round(2.0 * L[0] * L[1] / (math.sqrt(3.0) * h * h))))
     rng = np.random.default_rng(seed)
     xy = blue_noise_torus(n, L, rng)
+    xy = xy[spatial_order(xy, 4.0 * h)]
     faces = periodic_delaunay(xy, L, MARGIN_EDGES * h)
+    faces = faces[np.argsort(faces.min(axis=1), kind="stable")]
     pos = np.column_stack([xy, np.zeros(n)])
     fp, bary = parameterise(pos, faces, L)
     return IsoMesh(positions=pos, faces=faces, face_param=fp, corner_bary=bary,

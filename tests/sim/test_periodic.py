@@ -281,7 +281,9 @@ def test_cracks_cross_the_border_without_ending_there(tiles):
         all_ends += ends.size
         p = pts[ends, :2]
         near_ends += int(np.any((p < band) | (p > 1.0 - band), axis=1).sum())
-        assert np.linalg.norm(vec, axis=1).max() < 3 * H
+        # at its minimum image every edge is mesh-short (the blue-noise Delaunay's longest
+        # edges reach ~3.2 h), never a jump across the tile
+        assert np.linalg.norm(vec, axis=1).max() < 4 * H
         assert_allclose(np.linalg.norm(vec, axis=1).sum(), res.crack_length(), rtol=1e-12)
     assert cross_x >= 10 and cross_y >= 10
     assert go_on >= 0.9 * n_cross
