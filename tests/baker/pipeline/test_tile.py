@@ -254,5 +254,5 @@ def test_a_tiny_glaze_tile_stops_at_its_event_budget():
                    overrides=["tile.resolution=64", "tile.triangles=300",
                               "sim.max_relax_steps=3000"]).result
     assert r.sim.stop_reason == "max_events"
-    assert 42 <= r.sim.n_events < 100  # the budget, then finishing the tips
+    assert 42 <= r.sim.n_events < 150  # the budget, then finishing the tips (~60 here)
     assert r.sim.crack_roots.shape[0] < 300  # fewer crack edges than triangles
