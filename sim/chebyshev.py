@@ -13,8 +13,8 @@ triangles those steps are four fifths of the run (docs/simulation.md).
 
 The damped first-order Runge–Kutta–Chebyshev method (Verwer, Hundsdorfer & Sommeijer
 1996) integrates the same flow over ``h`` with ``s`` force evaluations, stable for
-``h λ_max ≤ β(s)`` — ``≈ (2 − 4ε/3) s²`` for small ε — instead of ``2 s``: its stability polynomial is the
-shifted Chebyshev polynomial ``R(z) = T_s(ω₀ + ω₁ z) / T_s(ω₀)``, ``ω₀ = 1 + ε/s²``,
+``h λ_max ≤ β(s)`` (``≈ (2 − 4ε/3) s²`` for small ε) instead of ``2 s``: its stability
+polynomial is the shifted Chebyshev polynomial ``R(z) = T_s(ω₀ + ω₁ z) / T_s(ω₀)``, ``ω₀ = 1 + ε/s²``,
 ``ω₁ = T_s(ω₀) / T_s'(ω₀)``, built by the three-term recurrence
 
     Y₁ = Y₀ + μ̃₁ h F(Y₀),   Y_j = μ_j Y_{j−1} + ν_j Y_{j−2} + μ̃_j h F(Y_{j−1}),
@@ -28,8 +28,11 @@ takes about ``√(n)`` evaluations.  Choices the paper leaves open, made here: t
 interval and the Euler step are the loop's (the simulated time and the step count it
 books are those of Euler, so every stop condition and time-lapse is unchanged);
 ``λ_max`` is taken as ``2 / Δt`` (the Euler step already carries the loop's safety
-margin); intervals of at most :data:`EULER_MAX` steps stay Euler (no gain); at most
-:data:`MAX_STAGES` stages per step (the recurrence's rounding stays small).
+margin); intervals where RKC would not save a quarter of the work (:data:`RKC_GAIN`:
+up to 11 Euler steps at ε = 8, the loop's usual rounds) stay Euler; at most
+:data:`MAX_STAGES` stages per step (the recurrence's rounding stays small).  ε = 8
+(:data:`DAMPING`), not the customary small value: measured in docs/simulation.md, weakly
+damped steps leave the element-scale stress that a crack insertion creates in place.
 
 One thread: a stage is one pass over the nodes and one over the faces, the faces' stress
 update fused with the scatter of their new forces (the loop is memory-bound, and a
