@@ -64,6 +64,20 @@ def _grow(a: np.ndarray, need: int, fill=0) -> np.ndarray:
     return b
 
 
+def refresh_table(mesh, verts: np.ndarray, adj: np.ndarray, cnt: np.ndarray) -> np.ndarray:
+    """Rewrite the corner-table rows of ``verts`` (unique int64) from ``mesh.vf``, widening
+    the table when a row does not fit; returns the (possibly new) table."""
+    lists = [mesh.vf[v] for v in verts.tolist()]
+    ptr = np.zeros(len(lists) + 1, np.int64)
+    ptr[1:] = np.cumsum([len(x) for x in lists])
+    inc = np.fromiter((f for x in lists for f in x), np.int64, count=int(ptr[-1]))
+    while not refresh_corners(mesh.faces, verts, ptr, inc, adj, cnt):
+        wider = np.full((adj.shape[0], 2 * adj.shape[1]), -1, np.int32)
+        wider[:, : adj.shape[1]] = adj
+        adj = wider
+    return adj
+
+
 # ------------------------------------------------------------------ state
 class LocalRelaxation:
     """Active-set relaxation and separation of one pass on one mesh (module notes).
@@ -130,14 +144,7 @@ class LocalRelaxation:
             return
         self._fit()
         m = self.mesh
-        lists = [m.vf[v] for v in verts.tolist()]
-        ptr = np.zeros(len(lists) + 1, np.int64)
-        ptr[1:] = np.cumsum([len(x) for x in lists])
-        inc = np.fromiter((f for x in lists for f in x), np.int64, count=int(ptr[-1]))
-        while not refresh_corners(m.faces, verts, ptr, inc, self._adj, self._cnt):
-            wider = np.full((self._adj.shape[0], 2 * self._adj.shape[1]), -1, np.int32)
-            wider[:, : self._adj.shape[1]] = self._adj
-            self._adj = wider
+        self._adj = refresh_table(m, verts, self._adj, self._cnt)
         stiffness_rows(m.faces, m.W, self._adj, self._cnt, verts, self._rows)
         self._n_cand = _add_marked(verts, self._cand, self._n_cand, self._cmark)
         self._n_stale = _add_marked(verts, self._stale, self._n_stale, self._smark)

@@ -10,7 +10,7 @@ import numba as nb
 import numpy as np
 
 from .geometry import _sym2_eig
-from .relax import face_stress_step
+from .relax import face_forces, face_stress_step
 from .separation import sym3_max_eigenvalue
 
 DENSE_DIV = 3  #: a step with more than N / DENSE_DIV candidates tests every node
@@ -164,19 +164,7 @@ def relax_local(faces, W, stress, zeroed, proj, use_proj, kappa, tol_abs, dt, n_
                 g[v, 1] = 0.0
                 g[v, 2] = 0.0
             for f in range(M):
-                a = W[f, 12]
-                s11 = stress[f, 0]
-                s22 = stress[f, 1]
-                s12 = stress[f, 2]
-                for i in range(3):
-                    gi0 = W[f, 2 * i]
-                    gi1 = W[f, 2 * i + 1]
-                    w0 = s11 * gi0 + s12 * gi1
-                    w1 = s12 * gi0 + s22 * gi1
-                    v = faces[f, i]
-                    g[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
-                    g[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
-                    g[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
+                face_forces(faces, W, stress, f, g)
             for v in nb.prange(N):
                 kv = _test(zeroed, proj, use_proj, kappa, tol_abs, v, g)
                 keep[v] = kv

@@ -47,8 +47,9 @@ import math
 import numba as nb
 import numpy as np
 
-from .active_kernels import build_corners, refresh_corners, stiffness_rows
-from .relax import relax_steps
+from .active import refresh_table
+from .active_kernels import build_corners, stiffness_rows
+from .relax import face_forces, face_strain_rate, relax_steps
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
@@ -121,24 +122,6 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
 
 
 # ------------------------------------------------------------------ kernels
-@nb.njit(cache=True, fastmath=True, inline="always")
-def _scatter_forces(faces, W, Y, f, g):
-    """g[v] += −A F σ_f G_iᵀ for the corners (v, i) of face f (Eq. 1)."""
-    a = W[f, 12]
-    s11 = Y[f, 0]
-    s22 = Y[f, 1]
-    s12 = Y[f, 2]
-    for i in range(3):
-        gi0 = W[f, 2 * i]
-        gi1 = W[f, 2 * i + 1]
-        w0 = s11 * gi0 + s12 * gi1
-        w1 = s12 * gi0 + s22 * gi1
-        v = faces[f, i]
-        g[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
-        g[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
-        g[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
-
-
 @nb.njit(cache=True, fastmath=True)
 def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_rate,
              mu, nu, mth, s, M, N):
@@ -160,7 +143,7 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         ga[n, 2] = 0.0
     Y0 = Y[0]
     for f in range(M):
-        _scatter_forces(faces, W, Y0, f, ga)
+        face_forces(faces, W, Y0, f, ga)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):
@@ -203,21 +186,8 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         yo = Y[out]
         last = j == s
         for f in range(M):
-            d00 = 0.0
-            d01 = 0.0
-            d10 = 0.0
-            d11 = 0.0
-            for i in range(3):
-                v = faces[f, i]
-                p0 = W[f, 6] * ga[v, 0] + W[f, 8] * ga[v, 1] + W[f, 10] * ga[v, 2]
-                p1 = W[f, 7] * ga[v, 0] + W[f, 9] * ga[v, 1] + W[f, 11] * ga[v, 2]
-                d00 += p0 * W[f, 2 * i]
-                d01 += p0 * W[f, 2 * i + 1]
-                d10 += p1 * W[f, 2 * i]
-                d11 += p1 * W[f, 2 * i + 1]
-            e0 = d00
-            e1 = d11
-            e2 = 0.5 * (d01 + d10)
+            e0, e1, dsum = face_strain_rate(faces, W, ga, f)
+            e2 = 0.5 * dsum
             if use_rate:
                 e0 += rate[f, 0]
                 e1 += rate[f, 1]
@@ -226,7 +196,7 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
             yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
             yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
             if not last:
-                _scatter_forces(faces, W, yo, f, gb)
+                face_forces(faces, W, yo, f, gb)
         ga, gb = gb, ga
         prev2 = prev
         prev = out
@@ -288,14 +258,7 @@ class ChebyshevRelaxation:
             return
         self._fit()
         m = self.mesh
-        lists = [m.vf[v] for v in verts.tolist()]
-        ptr = np.zeros(len(lists) + 1, np.int64)
-        ptr[1:] = np.cumsum([len(x) for x in lists])
-        inc = np.fromiter((f for x in lists for f in x), np.int64, count=int(ptr[-1]))
-        while not refresh_corners(m.faces, verts, ptr, inc, self._adj, self._cnt):
-            wider = np.full((self._adj.shape[0], 2 * self._adj.shape[1]), -1, np.int32)
-            wider[:, : self._adj.shape[1]] = self._adj
-            self._adj = wider
+        self._adj = refresh_table(m, verts, self._adj, self._cnt)
         stiffness_rows(m.faces, m.W, self._adj, self._cnt, verts, self._rows)
 
     def bound(self, zeroed: np.ndarray) -> float:

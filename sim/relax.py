@@ -42,6 +42,25 @@ import numpy as np
 # W columns (see sim.geometry): G[j, k] at 2j + k, F[r, k] at 6 + 2r + k, area at 12.
 
 
+@nb.njit(cache=True, fastmath=True, inline="always")
+def face_forces(faces, W, stress, f, out):
+    """``out[v] −= A F σ_f G_iᵀ`` for the corners (v, i) of face ``f`` (Eq. 1, one face of
+    :func:`nodal_forces`)."""
+    a = W[f, 12]
+    s11 = stress[f, 0]
+    s22 = stress[f, 1]
+    s12 = stress[f, 2]
+    for i in range(3):
+        gi0 = W[f, 2 * i]
+        gi1 = W[f, 2 * i + 1]
+        w0 = s11 * gi0 + s12 * gi1
+        w1 = s12 * gi0 + s22 * gi1
+        v = faces[f, i]
+        out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
+        out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
+        out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
+
+
 @nb.njit(cache=True, fastmath=True)
 def nodal_forces(faces, W, stress, n_vertices, out):
     """Sum of element forces on every node (Eq. 1): ``f_i = −A F σ G_iᵀ``.
@@ -59,29 +78,14 @@ def nodal_forces(faces, W, stress, n_vertices, out):
         out[n, 1] = 0.0
         out[n, 2] = 0.0
     for f in range(faces.shape[0]):
-        a = W[f, 12]
-        s11 = stress[f, 0]
-        s22 = stress[f, 1]
-        s12 = stress[f, 2]
-        for i in range(3):
-            gi0 = W[f, 2 * i]
-            gi1 = W[f, 2 * i + 1]
-            w0 = s11 * gi0 + s12 * gi1
-            w1 = s12 * gi0 + s22 * gi1
-            v = faces[f, i]
-            out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
-            out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
-            out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
+        face_forces(faces, W, stress, f, out)
 
 
-@nb.njit(cache=True, fastmath=True)
-def face_stress_step(faces, W, stress, g, dt, f):
-    """Face ``f``'s stress update from the nodes' virtual displacements, in place:
-    D = Σ_n Δp_n G_nᵀ (3×2) and Δσ = Δt sym(Fᵀ D) (Eq. 9 with Eq. 8 corrected).
-
-    faces (M, 3); W (M, 13) packed element data; stress (M, 3) as (σxx, σyy, σxy);
-    g (N, 3) the nodes' (projected) forces; dt the step.  Shared by :func:`relax_steps`
-    and the active-set kernels (:mod:`sim.active_kernels`), so both round alike."""
+@nb.njit(cache=True, fastmath=True, inline="always")
+def face_strain_rate(faces, W, g, f):
+    """Face ``f``'s strain per unit virtual displacement ``g`` of its nodes: with
+    D = Σ_n g_n G_nᵀ (3×2), ``(D₀₀, D₁₁, D₀₁ + D₁₀)`` of Fᵀ D (Eq. 9 with Eq. 8 corrected;
+    the shear term is twice the tensor's)."""
     d00 = 0.0
     d01 = 0.0
     d10 = 0.0
@@ -96,9 +100,21 @@ def face_stress_step(faces, W, stress, g, dt, f):
         d01 += p0 * gi1
         d10 += p1 * gi0
         d11 += p1 * gi1
+    return d00, d11, d01 + d10
+
+
+@nb.njit(cache=True, fastmath=True)
+def face_stress_step(faces, W, stress, g, dt, f):
+    """Face ``f``'s stress update from the nodes' virtual displacements, in place:
+    Δσ = Δt sym(Fᵀ D) (:func:`face_strain_rate`; Eq. 9 with Eq. 8 corrected).
+
+    faces (M, 3); W (M, 13) packed element data; stress (M, 3) as (σxx, σyy, σxy);
+    g (N, 3) the nodes' (projected) forces; dt the step.  Shared by :func:`relax_steps`
+    and the active-set kernels (:mod:`sim.active_kernels`), so both round alike."""
+    d00, d11, dsum = face_strain_rate(faces, W, g, f)
     stress[f, 0] += dt * d00
     stress[f, 1] += dt * d11
-    stress[f, 2] += dt * 0.5 * (d01 + d10)
+    stress[f, 2] += dt * 0.5 * dsum
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -189,25 +205,6 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
             cur, nxt = nxt, cur
     if n_steps > 0 and cur is not g:  # g holds the last step's forces (the contract)
         g[:N] = cur[:N]
-
-
-@nb.njit(cache=True, fastmath=True, inline="always")
-def face_forces(faces, W, stress, f, out):
-    """``out[v] −= A F σ_f G_iᵀ`` for the corners (v, i) of face ``f`` (Eq. 1, one face of
-    :func:`nodal_forces`)."""
-    a = W[f, 12]
-    s11 = stress[f, 0]
-    s22 = stress[f, 1]
-    s12 = stress[f, 2]
-    for i in range(3):
-        gi0 = W[f, 2 * i]
-        gi1 = W[f, 2 * i + 1]
-        w0 = s11 * gi0 + s12 * gi1
-        w1 = s12 * gi0 + s22 * gi1
-        v = faces[f, i]
-        out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
-        out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
-        out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
 
 
 @nb.njit(cache=True)
