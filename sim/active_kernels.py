@@ -10,7 +10,7 @@ import numba as nb
 import numpy as np
 
 from .geometry import _sym2_eig
-from .relax import face_forces, face_stress_step
+from .relax import face_forces, face_stress_step, stiffness_terms
 from .separation import sym3_max_eigenvalue
 
 DENSE_DIV = 3  #: a step with more than N / DENSE_DIV candidates tests every node
@@ -387,14 +387,8 @@ def stiffness_rows(faces, W, adj, cnt, verts, rows):
             e = adj[v, j]
             f = e // 3
             i = e - 3 * f
-            fn2 = 0.0
-            for c in range(6, 12):
-                fn2 += W[f, c] ** 2
-            g0 = np.sqrt(W[f, 0] ** 2 + W[f, 1] ** 2)
-            g1 = np.sqrt(W[f, 2] ** 2 + W[f, 3] ** 2)
-            g2 = np.sqrt(W[f, 4] ** 2 + W[f, 5] ** 2)
-            c = W[f, 12] * fn2 * (g0 + g1 + g2)
-            r += c * (g0 if i == 0 else (g1 if i == 1 else g2))
+            r0, r1, r2 = stiffness_terms(W, f)
+            r += r0 if i == 0 else (r1 if i == 1 else r2)
         rows[v] = r
 
 

@@ -47,8 +47,6 @@ import math
 import numba as nb
 import numpy as np
 
-from .active import refresh_table
-from .active_kernels import build_corners, stiffness_rows
 from .relax import face_forces, face_strain_rate, relax_steps
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
@@ -213,14 +211,8 @@ def _grow(a: np.ndarray, need: int, fill=0) -> np.ndarray:
 
 
 class ChebyshevRelaxation:
-    """RKC relaxation of one pass on one mesh (module notes).
-
-    Keeps the padded vertex → corner table and the per-node Gershgorin rows of
-    :mod:`sim.active_kernels`; call :meth:`mesh_changed` with the vertices whose faces
-    changed (after ``update_geometry``) before the next :meth:`relax` or :meth:`bound`.
-    """
-
-    WIDTH = 12  #: initial row width of the corner table (grows with the valence)
+    """RKC relaxation of one pass on one mesh (module notes): the stage buffers, grown
+    with the mesh; the step bound comes from the loop (``Δt``, as for Euler)."""
 
     def __init__(self, mesh, damping: float = DAMPING):
         if not damping > 0:
@@ -228,10 +220,6 @@ class ChebyshevRelaxation:
         self.mesh = mesh
         self.damping = float(damping)
         N, M = mesh.n_vertices, mesh.n_faces
-        self._adj, self._cnt = build_corners(mesh.faces, N, self.WIDTH)
-        self._rows = np.zeros(N)
-        stiffness_rows(mesh.faces, mesh.W, self._adj, self._cnt, np.arange(N, dtype=np.int64),
-                       self._rows)
         self._Y = [np.zeros((M, 3)), np.zeros((M, 3))]  # stage buffers besides the live one
         self._U = [np.zeros((N, 3)), np.zeros((N, 3))]
         self._g = np.zeros((N, 3))
@@ -241,31 +229,12 @@ class ChebyshevRelaxation:
     def _fit(self) -> None:
         m = self.mesh
         N, M = m.n_vertices, m.n_faces
-        if self._cnt.shape[0] < N:
-            self._cnt = _grow(self._cnt, N)
-            self._adj = _grow(self._adj, N, -1)
-            self._rows = _grow(self._rows, N)
+        if self._g.shape[0] < N:
             self._g = _grow(self._g, N)
             self._g2 = _grow(self._g2, N)
             self._U = [_grow(u, N) for u in self._U]
         if self._Y[0].shape[0] < M:
             self._Y = [_grow(y, M) for y in self._Y]
-
-    def mesh_changed(self, verts) -> None:
-        """Refresh the corner table and the stiffness rows of ``verts``."""
-        verts = np.unique(np.asarray(verts, dtype=np.int64))
-        if verts.size == 0:
-            return
-        self._fit()
-        m = self.mesh
-        self._adj = refresh_table(m, verts, self._adj, self._cnt)
-        stiffness_rows(m.faces, m.W, self._adj, self._cnt, verts, self._rows)
-
-    def bound(self, zeroed: np.ndarray) -> float:
-        """Gershgorin bound on λ_max(K), equal to :func:`sim.relax.gershgorin_bound`."""
-        rows = self._rows[: self.mesh.n_vertices]
-        free = rows[~zeroed]
-        return float(free.max()) if free.size else 0.0
 
     def relax(self, n_steps: int, dt: float, zeroed: np.ndarray, proj, disp: np.ndarray,
               rate: np.ndarray | None, anchor: float) -> int:
@@ -279,17 +248,17 @@ class ChebyshevRelaxation:
         self._fit()
         m = self.mesh
         N, M = m.n_vertices, m.n_faces
-        T = n_steps * dt
-        use_proj = proj is not None
-        P = proj if use_proj else np.zeros((1, 3, 3))
-        use_rate = rate is not None
-        R = rate if use_rate else np.zeros((1, 3))
         steps = plan(n_steps, self.damping)
         if steps and steps[0][1] == 1:  # Euler is as cheap: the global kernel itself
             relax_steps(m.faces, m.W, m.stress, zeroed, N, dt, n_steps, rate, self._g, disp,
                         proj, anchor)
             self.evaluations += n_steps
             return n_steps
+        T = n_steps * dt
+        use_proj = proj is not None
+        P = proj if use_proj else np.zeros((1, 3, 3))
+        use_rate = rate is not None
+        R = rate if use_rate else np.zeros((1, 3))
         Y = (m.stress, self._Y[0], self._Y[1])
         U = (disp, self._U[0], self._U[1])
         n_eval = 0

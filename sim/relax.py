@@ -207,6 +207,20 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
         g[:N] = cur[:N]
 
 
+@nb.njit(cache=True, inline="always")
+def stiffness_terms(W, f):
+    """Face ``f``'s terms of its three corners' Gershgorin rows:
+    ``A ‖F‖² ‖G_i‖ Σ_m ‖G_m‖`` (:func:`stiffness_bound`)."""
+    fn2 = 0.0  # ‖F‖₂² ≤ ‖F‖_F² (cheap, still an upper bound)
+    for c in range(6, 12):
+        fn2 += W[f, c] ** 2
+    g0 = np.sqrt(W[f, 0] ** 2 + W[f, 1] ** 2)
+    g1 = np.sqrt(W[f, 2] ** 2 + W[f, 3] ** 2)
+    g2 = np.sqrt(W[f, 4] ** 2 + W[f, 5] ** 2)
+    c = W[f, 12] * fn2 * (g0 + g1 + g2)
+    return c * g0, c * g1, c * g2
+
+
 @nb.njit(cache=True)
 def stiffness_bound(faces, W, fixed, n_vertices, scratch):
     """Gershgorin upper bound on ``λ_max(K)``, ``K = Cᵀ A C`` (see module notes).
@@ -217,16 +231,10 @@ def stiffness_bound(faces, W, fixed, n_vertices, scratch):
     for n in range(n_vertices):
         scratch[n] = 0.0
     for f in range(faces.shape[0]):
-        fn2 = 0.0  # ‖F‖₂² ≤ ‖F‖_F² (cheap, still an upper bound)
-        for c in range(6, 12):
-            fn2 += W[f, c] ** 2
-        g0 = np.sqrt(W[f, 0] ** 2 + W[f, 1] ** 2)
-        g1 = np.sqrt(W[f, 2] ** 2 + W[f, 3] ** 2)
-        g2 = np.sqrt(W[f, 4] ** 2 + W[f, 5] ** 2)
-        c = W[f, 12] * fn2 * (g0 + g1 + g2)
-        scratch[faces[f, 0]] += c * g0
-        scratch[faces[f, 1]] += c * g1
-        scratch[faces[f, 2]] += c * g2
+        r0, r1, r2 = stiffness_terms(W, f)
+        scratch[faces[f, 0]] += r0
+        scratch[faces[f, 1]] += r1
+        scratch[faces[f, 2]] += r2
     best = 0.0
     for n in range(n_vertices):
         if not fixed[n] and scratch[n] > best:

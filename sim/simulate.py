@@ -265,8 +265,6 @@ class Simulation:
             verts = np.fromiter(m.changed_vertices, np.int64)
             if self._local is not None:
                 self._local.mesh_changed(verts)
-            if self._cheb is not None:
-                self._cheb.mesh_changed(verts)
             self._projectors.update(m)
             m.changed_vertices.clear()
 
@@ -276,9 +274,6 @@ class Simulation:
         if self._local is not None:
             self._sync()
             return self._local.bound(self._zeroed())
-        if self._cheb is not None:
-            self._sync()
-            return self._cheb.bound(self._zeroed())
         return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
@@ -295,20 +290,17 @@ class Simulation:
             self.n_steps += n_steps
             self.time += n_steps * dt
             return
+        proj = self._projectors.update(m)
+        rate = m.rate if with_rate else None
         if self._cheb is not None:
-            self._sync()
-            self.n_evaluations += self._cheb.relax(
-                n_steps, dt, self._zeroed(), self._projectors.update(m), m.displacement,
-                m.rate if with_rate else None, self._anchor)
-            self.n_steps += n_steps
-            self.time += n_steps * dt
-            return
-        if self._g.shape[0] < m.n_vertices:
-            self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
-        relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
-                          n_steps, m.rate if with_rate else None, self._g, m.displacement,
-                          self._projectors.update(m), self._anchor)
-        self.n_evaluations += n_steps
+            self.n_evaluations += self._cheb.relax(n_steps, dt, self._zeroed(), proj,
+                                                   m.displacement, rate, self._anchor)
+        else:
+            if self._g.shape[0] < m.n_vertices:
+                self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
+            relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
+                              n_steps, rate, self._g, m.displacement, proj, self._anchor)
+            self.n_evaluations += n_steps
         self.n_steps += n_steps
         self.time += n_steps * dt
 

@@ -34,9 +34,6 @@ from sim import CrackMesh, SimParams, Simulation, UniformShrinkage, network, pri
 
 from bench_sim import parse_mode  # noqa: E402  (tools/ is the script's folder)
 
-STATS = ("length", "tortuosity", "t_share", "m2", "m4", "m6")
-
-
 def network_stats(res, edge_length: float) -> dict[str, float]:
     """The issue's measures of one :class:`sim.SimResult` (lengths in mesh units)."""
     pts, e = network.crack_graph(res)
