@@ -34,10 +34,11 @@ up to 11 Euler steps at ε = 8, the loop's usual rounds) stay Euler; at most
 (:data:`DAMPING`), not the customary small value: measured in docs/simulation.md, weakly
 damped steps leave the element-scale stress that a crack insertion creates in place.
 
-One thread: a stage is one pass over the nodes and one over the faces, the faces' stress
-update fused with the scatter of their new forces (the loop is memory-bound, and a
-scatter in face order keeps the sums of :func:`sim.relax.nodal_forces`); intervals that
-stay Euler run :func:`sim.relax.relax_steps` itself, bit for bit the ``"euler"`` loop.
+A stage is one pass over the nodes and one over the faces, the faces' stress update fused
+with the scatter of their new forces (the loop is memory-bound), both on every numba
+thread over the mesh's fixed face chunks (:mod:`sim.chunks`: the same sums for any
+thread count); intervals that stay Euler run :func:`sim.relax.relax_steps` itself, bit for
+bit the ``"euler"`` loop.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ import math
 import numba as nb
 import numpy as np
 
-from .relax import face_forces, face_strain_rate, relax_steps
+from . import chunks as _chunks
+from .relax import face_forces_split, face_strain_rate, gather_forces, relax_steps
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
@@ -120,28 +122,31 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
 
 
 # ------------------------------------------------------------------ kernels
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(cache=True, fastmath=True, parallel=True)
 def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_rate,
-             mu, nu, mth, s, M, N):
+             mu, nu, mth, s, M, N, size, n_chunks, sptr, sidx, slot):
     """One ``s``-stage damped RKC step of the relaxation flow (module notes), in place.
 
     Y : 3-tuple of (≥M, 3) stress buffers, Y[0] the state on entry; U : 3-tuple of
     (≥N, 3) displacement buffers, U[0] on entry.  ga, gb : (≥N, 3) scratch.  mu, nu, mth :
-    (s + 1,) stage coefficients (:func:`coefficients`, ``mth = μ̃ h``).  Returns the
-    buffer index holding the result.
+    (s + 1,) stage coefficients (:func:`coefficients`, ``mth = μ̃ h``).  size, n_chunks,
+    sptr, sidx, slot: the face chunks (:class:`sim.chunks.Chunks`) and their slots
+    (≥ n_slots, 3).  Returns the buffer index holding the result.
 
     A stage is one pass over the nodes (anchor, fixed nodes, projector, displacement)
     and one over the faces — the stress update from the projected forces (Eq. 9) fused
     with the scatter of the new stress's corner forces (Eq. 1) for the next stage, in
-    increasing face order (the order of :func:`sim.relax.nodal_forces`).
+    increasing face order within each chunk; chunks and nodes run in parallel, shared
+    nodes summed from their slots in face order (:mod:`sim.chunks`).
     """
-    for n in range(N):
+    for n in nb.prange(N):
         ga[n, 0] = 0.0
         ga[n, 1] = 0.0
         ga[n, 2] = 0.0
     Y0 = Y[0]
-    for f in range(M):
-        face_forces(faces, W, Y0, f, ga)
+    for c in nb.prange(n_chunks):
+        for f in range(c * size, min(M, (c + 1) * size)):
+            face_forces_split(faces, W, Y0, f, ga, sidx, slot)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):
@@ -152,7 +157,8 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         m_ = mu[j]
         n_ = nu[j]
         h_ = mth[j]
-        for n in range(N):
+        for n in nb.prange(N):
+            gather_forces(sptr, slot, n, ga)
             x = ga[n, 0]
             y = ga[n, 1]
             z = ga[n, 2]
@@ -183,18 +189,19 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         y2 = Y[prev2]
         yo = Y[out]
         last = j == s
-        for f in range(M):
-            e0, e1, dsum = face_strain_rate(faces, W, ga, f)
-            e2 = 0.5 * dsum
-            if use_rate:
-                e0 += rate[f, 0]
-                e1 += rate[f, 1]
-                e2 += rate[f, 2]
-            yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
-            yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
-            yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
-            if not last:
-                face_forces(faces, W, yo, f, gb)
+        for c in nb.prange(n_chunks):
+            for f in range(c * size, min(M, (c + 1) * size)):
+                e0, e1, dsum = face_strain_rate(faces, W, ga, f)
+                e2 = 0.5 * dsum
+                if use_rate:
+                    e0 += rate[f, 0]
+                    e1 += rate[f, 1]
+                    e2 += rate[f, 2]
+                yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
+                yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
+                yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
+                if not last:
+                    face_forces_split(faces, W, yo, f, gb, sidx, slot)
         ga, gb = gb, ga
         prev2 = prev
         prev = out
@@ -237,13 +244,14 @@ class ChebyshevRelaxation:
             self._Y = [_grow(y, M) for y in self._Y]
 
     def relax(self, n_steps: int, dt: float, zeroed: np.ndarray, proj, disp: np.ndarray,
-              rate: np.ndarray | None, anchor: float) -> int:
+              rate: np.ndarray | None, anchor: float, chunks=None) -> int:
         """Integrate ``n_steps · dt`` of the flow in place on ``mesh.stress`` and ``disp``.
 
         zeroed (≥N,) bool nodes held still; proj (≥N, 3, 3) projectors or None; disp
         (≥N, 3) accumulated virtual displacements; rate (≥M, 3) stress per unit time or
-        None; anchor the substrate stiffness k (:func:`sim.relax.relax_steps`).
-        Returns the number of force evaluations.
+        None; anchor the substrate stiffness k (:func:`sim.relax.relax_steps`); chunks the
+        mesh's :class:`sim.chunks.Chunks` (None: one).  Returns the number of force
+        evaluations.
         """
         self._fit()
         m = self.mesh
@@ -251,7 +259,7 @@ class ChebyshevRelaxation:
         steps = plan(n_steps, self.damping)
         if steps and steps[0][1] == 1:  # Euler is as cheap: the global kernel itself
             relax_steps(m.faces, m.W, m.stress, zeroed, N, dt, n_steps, rate, self._g, disp,
-                        proj, anchor)
+                        proj, anchor, chunks)
             self.evaluations += n_steps
             return n_steps
         T = n_steps * dt
@@ -261,11 +269,15 @@ class ChebyshevRelaxation:
         R = rate if use_rate else np.zeros((1, 3))
         Y = (m.stress, self._Y[0], self._Y[1])
         U = (disp, self._U[0], self._U[1])
+        if chunks is None:
+            chunks = _chunks.single(M, N)
+        slot = np.empty((max(chunks.n_slots, 1), 3))
         n_eval = 0
         for frac, s in steps:
             mu, nu, mt, _ = coefficients(s, self.damping)
             out = rkc_step(m.faces, m.W, Y, U, self._g, self._g2, zeroed, P, use_proj, anchor,
-                           R, use_rate, mu, nu, mt * (frac * T), s, M, N)
+                           R, use_rate, mu, nu, mt * (frac * T), s, M, N, chunks.size,
+                           chunks.n_chunks, chunks.sptr, chunks.sidx, slot)
             if out != 0:
                 m.stress[:M] = Y[out][:M]
                 disp[:N] = U[out][:N]

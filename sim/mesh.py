@@ -233,6 +233,7 @@ class CrackMesh:
         # vertices whose faces update_geometry recomputed, for consumers that cache
         # per-vertex data (sim.constraints); they clear it
         self.changed_vertices: set[int] = set()
+        self.revision = 0  #: counts update_geometry calls that changed faces (sim.chunks)
 
         # boundary flags
         fixed_mask = np.zeros(N, bool) if fixed is None else np.asarray(fixed, bool)
@@ -592,6 +593,7 @@ class CrackMesh:
             return 0
         idx = np.fromiter(sorted(self._dirty), dtype=np.int64)
         self._dirty.clear()
+        self.revision += 1
         geometry.update_elements(self._pos, self._faces, idx, self._E, self._W, self._clamped,
                                  self.beta_clamp, False, self.period)
         verts = np.unique(self._faces[idx])

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+
 # W columns (see sim.geometry): G[j, k] at 2j + k, F[r, k] at 6 + 2r + k, area at 12.
 
 
@@ -117,31 +118,118 @@ def face_stress_step(faces, W, stress, g, dt, f):
     stress[f, 2] += dt * 0.5 * dsum
 
 
-@nb.njit(cache=True, fastmath=True)
-def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None,
-                anchor=0.0):
-    """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
+@nb.njit(cache=True, fastmath=True, inline="always")
+def face_forces_split(faces, W, stress, f, out, sidx, slot):
+    """:func:`face_forces` for chunked kernels (:mod:`sim.chunks`): a corner whose node
+    is shared writes its term ``A F σ G_iᵀ`` into its slot ``sidx[3 f + i]`` instead."""
+    a = W[f, 12]
+    s11 = stress[f, 0]
+    s22 = stress[f, 1]
+    s12 = stress[f, 2]
+    for i in range(3):
+        gi0 = W[f, 2 * i]
+        gi1 = W[f, 2 * i + 1]
+        w0 = s11 * gi0 + s12 * gi1
+        w1 = s12 * gi0 + s22 * gi1
+        k = sidx[3 * f + i]
+        if k >= 0:
+            slot[k, 0] = a * (W[f, 6] * w0 + W[f, 7] * w1)
+            slot[k, 1] = a * (W[f, 8] * w0 + W[f, 9] * w1)
+            slot[k, 2] = a * (W[f, 10] * w0 + W[f, 11] * w1)
+        else:
+            v = faces[f, i]
+            out[v, 0] -= a * (W[f, 6] * w0 + W[f, 7] * w1)
+            out[v, 1] -= a * (W[f, 8] * w0 + W[f, 9] * w1)
+            out[v, 2] -= a * (W[f, 10] * w0 + W[f, 11] * w1)
 
-    Parameters
-    ----------
-    faces : (M, 3) int64; W : (M, 13) packed element data.
-    stress : (M, 3) float64 — updated in place.
-    fixed : (≥N,) bool — fixed-boundary vertices get zero net force (§4.1).
-    dt : float — step Δt (dimensionless, see module notes).
-    n_steps : int
-    rate : (M, 3) float64 or None — stress added per unit simulated time, i.e.
-        ``rate · dt`` per step (e.g. per-step shrinkage cδ, §4.2).
-    g : (≥N, 3) float64 — scratch; holds the net forces of the last step on return.
-    disp : (≥N, 3) float64 or None — accumulates ``Σ Δt g`` per node (for Eq. 15).
-    proj : (≥N, 3, 3) float64 or None — per-node projector applied to the net force
-        before it moves the node (``g_n ← P_n g_n``): identity for a free node, the
-        tangent-plane projector for a layer bonded to its substrate (see
-        :class:`sim.constraints.Projectors`).  None: every node free (the paper).
-    anchor : float ≥ 0 — the substrate's shear stiffness k of a bonded layer: each node is
-        pulled back towards where it was bonded, ``g_n ← P_n (g_n − k u_n)`` with ``u_n``
-        the accumulated displacement ``disp`` (no effect without it).  0: no substrate
-        (the paper).  See :class:`sim.simulate.SimParams` ``bond_length``.
+
+@nb.njit(cache=True, fastmath=True, inline="always")
+def gather_forces(sptr, slot, n, out):
+    """``out[n] = −Σ`` of shared node ``n``'s slots, in increasing face order (the
+    one-thread scatter's order; :mod:`sim.chunks`).  Interior nodes are left alone."""
+    if sptr[n + 1] > sptr[n]:
+        x = 0.0
+        y = 0.0
+        z = 0.0
+        for k in range(sptr[n], sptr[n + 1]):
+            x -= slot[k, 0]
+            y -= slot[k, 1]
+            z -= slot[k, 2]
+        out[n, 0] = x
+        out[n, 1] = y
+        out[n, 2] = z
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g2, disp,
+                   use_disp, proj, use_proj, anchor, size, n_chunks, sptr, sidx, slot):
+    """The steps of :func:`relax_steps` on fixed face chunks (:mod:`sim.chunks`);
+    returns True when the last forces are in ``g2`` rather than ``g``.
+
+    One pass over the faces per step: each face's stress update (Eq. 9) is followed by
+    the scatter of its new stress's forces (Eq. 1) for the next step, in increasing face
+    order within its chunk — the sums :func:`nodal_forces` forms — so the faces' data is
+    read once per step instead of twice (the loop is memory-bound).  The node pass
+    (shared nodes' sums, anchor, fixed nodes, projector, displacement) runs over the
+    nodes in parallel.
     """
+    M = faces.shape[0]
+    cur = g
+    nxt = g2
+    swapped = False
+    for n in nb.prange(N):
+        cur[n, 0] = 0.0
+        cur[n, 1] = 0.0
+        cur[n, 2] = 0.0
+    for c in nb.prange(n_chunks):
+        for f in range(c * size, min(M, (c + 1) * size)):
+            face_forces_split(faces, W, stress, f, cur, sidx, slot)
+    for step in range(n_steps):
+        last = step == n_steps - 1
+        for n in nb.prange(N):
+            gather_forces(sptr, slot, n, cur)
+            if use_disp and anchor > 0.0:
+                cur[n, 0] -= anchor * disp[n, 0]
+                cur[n, 1] -= anchor * disp[n, 1]
+                cur[n, 2] -= anchor * disp[n, 2]
+            if fixed[n]:
+                cur[n, 0] = 0.0
+                cur[n, 1] = 0.0
+                cur[n, 2] = 0.0
+            if use_proj:
+                x = cur[n, 0]
+                y = cur[n, 1]
+                z = cur[n, 2]
+                cur[n, 0] = proj[n, 0, 0] * x + proj[n, 0, 1] * y + proj[n, 0, 2] * z
+                cur[n, 1] = proj[n, 1, 0] * x + proj[n, 1, 1] * y + proj[n, 1, 2] * z
+                cur[n, 2] = proj[n, 2, 0] * x + proj[n, 2, 1] * y + proj[n, 2, 2] * z
+            if use_disp:
+                disp[n, 0] += dt * cur[n, 0]
+                disp[n, 1] += dt * cur[n, 1]
+                disp[n, 2] += dt * cur[n, 2]
+            if not last:
+                nxt[n, 0] = 0.0
+                nxt[n, 1] = 0.0
+                nxt[n, 2] = 0.0
+        for c in nb.prange(n_chunks):
+            for f in range(c * size, min(M, (c + 1) * size)):
+                face_stress_step(faces, W, stress, cur, dt, f)
+                if use_rate:
+                    stress[f, 0] += dt * rate[f, 0]
+                    stress[f, 1] += dt * rate[f, 1]
+                    stress[f, 2] += dt * rate[f, 2]
+                if not last:
+                    face_forces_split(faces, W, stress, f, nxt, sidx, slot)
+        if not last:
+            cur, nxt = nxt, cur
+            swapped = not swapped
+    return swapped
+
+
+@nb.njit(cache=True, fastmath=True)
+def _relax_plain(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj,
+                 anchor):
+    """:func:`relax_steps` on one thread with the plain scatter (one chunk)."""
     M = faces.shape[0]
     N = n_vertices
     nfix = 0
@@ -207,6 +295,53 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
         g[:N] = cur[:N]
 
 
+_NONE3 = np.zeros((1, 3))
+_NONE33 = np.zeros((1, 3, 3))
+
+
+def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp, proj=None,
+                anchor=0.0, chunks=None):
+    """Run ``n_steps`` forward-Euler relaxation steps in place (Eqs. 4–9).
+
+    Parameters
+    ----------
+    faces : (M, 3) int64; W : (M, 13) packed element data.
+    stress : (M, 3) float64 — updated in place.
+    fixed : (≥N,) bool — fixed-boundary vertices get zero net force (§4.1).
+    dt : float — step Δt (dimensionless, see module notes).
+    n_steps : int
+    rate : (M, 3) float64 or None — stress added per unit simulated time, i.e.
+        ``rate · dt`` per step (e.g. per-step shrinkage cδ, §4.2).
+    g : (≥N, 3) float64 — scratch; holds the net forces of the last step on return.
+    disp : (≥N, 3) float64 or None — accumulates ``Σ Δt g`` per node (for Eq. 15).
+    proj : (≥N, 3, 3) float64 or None — per-node projector applied to the net force
+        before it moves the node (``g_n ← P_n g_n``): identity for a free node, the
+        tangent-plane projector for a layer bonded to its substrate (see
+        :class:`sim.constraints.Projectors`).  None: every node free (the paper).
+    anchor : float ≥ 0 — the substrate's shear stiffness k of a bonded layer: each node is
+        pulled back towards where it was bonded, ``g_n ← P_n (g_n − k u_n)`` with ``u_n``
+        the accumulated displacement ``disp`` (no effect without it).  0: no substrate
+        (the paper).  See :class:`sim.simulate.SimParams` ``bond_length``.
+    chunks : :class:`sim.chunks.Chunks` of this mesh state, or None (one chunk: the
+        plain scatter on one thread).  With several chunks the steps run on every numba
+        thread, with the same results for any thread count.
+    """
+    N = int(n_vertices)
+    if n_steps <= 0:
+        return
+    if chunks is None or chunks.n_chunks == 1:
+        _relax_plain(faces, W, stress, fixed, N, dt, n_steps, rate, g, disp, proj, anchor)
+        return
+    g2 = np.empty((N, 3))
+    if _relax_chunked(faces, W, stress, fixed, N, dt, int(n_steps),
+                      _NONE3 if rate is None else rate, rate is not None, g, g2,
+                      _NONE3 if disp is None else disp, disp is not None,
+                      _NONE33 if proj is None else proj, proj is not None, float(anchor),
+                      chunks.size, chunks.n_chunks, chunks.sptr, chunks.sidx,
+                      np.empty((max(chunks.n_slots, 1), 3))):
+        g[:N] = g2[:N]
+
+
 @nb.njit(cache=True, inline="always")
 def stiffness_terms(W, f):
     """Face ``f``'s terms of its three corners' Gershgorin rows:
@@ -237,6 +372,31 @@ def stiffness_bound(faces, W, fixed, n_vertices, scratch):
         scratch[faces[f, 2]] += r2
     best = 0.0
     for n in range(n_vertices):
+        if not fixed[n] and scratch[n] > best:
+            best = scratch[n]
+    return best
+
+
+@nb.njit(cache=True, parallel=True)
+def _stiffness_chunked(faces, W, fixed, N, size, n_chunks, sptr, sidx, slot, scratch):
+    """:func:`stiffness_bound` on fixed face chunks (:mod:`sim.chunks`)."""
+    M = faces.shape[0]
+    for n in nb.prange(N):
+        scratch[n] = 0.0
+    for c in nb.prange(n_chunks):
+        for f in range(c * size, min(M, (c + 1) * size)):
+            r = stiffness_terms(W, f)
+            for i in range(3):
+                k = sidx[3 * f + i]
+                if k >= 0:
+                    slot[k] = r[i]
+                else:
+                    scratch[faces[f, i]] += r[i]
+    for n in nb.prange(N):
+        for k in range(sptr[n], sptr[n + 1]):
+            scratch[n] += slot[k]
+    best = 0.0
+    for n in range(N):
         if not fixed[n] and scratch[n] > best:
             best = scratch[n]
     return best
@@ -277,9 +437,15 @@ def stiffness_apply(faces, W, fixed, n_vertices, u, out):
             out[v, 2] += a * (W[f, 10] * w0 + W[f, 11] * w1)
 
 
-def gershgorin_bound(faces, W, fixed, n_vertices: int) -> float:
-    """Cheap guaranteed upper bound on λ_max(K) (see :func:`stiffness_bound`)."""
-    return stiffness_bound(faces, W, fixed, n_vertices, np.empty(n_vertices))
+def gershgorin_bound(faces, W, fixed, n_vertices: int, chunks=None) -> float:
+    """Cheap guaranteed upper bound on λ_max(K) (see :func:`stiffness_bound`), on every
+    numba thread where ``chunks`` (:class:`sim.chunks.Chunks`) has several chunks."""
+    scratch = np.empty(n_vertices)
+    if chunks is None or chunks.n_chunks == 1:
+        return stiffness_bound(faces, W, fixed, n_vertices, scratch)
+    return _stiffness_chunked(faces, W, fixed, int(n_vertices), chunks.size, chunks.n_chunks,
+                              chunks.sptr, chunks.sidx, np.empty(max(chunks.n_slots, 1)),
+                              scratch)
 
 
 def max_stiffness_eigenvalue(faces, W, fixed, n_vertices: int, iterations: int = 40) -> float:

@@ -146,6 +146,134 @@ def separation_tensors(faces, W, stress, n_vertices, kappa, face_scale, residual
         lam[v] = sym3_max_eigenvalue(z) if bound > threshold else bound
 
 
+@nb.njit(cache=True, fastmath=True, inline="always")
+def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
+    """Node v's normalised ζ from its sums (Eq. 3) and its largest eigenvalue (or the
+    Gershgorin bound where that is ≤ ``threshold``)."""
+    # ζ = ½(−m(Σf⁺) + Σm(f⁺) + m(Σf⁻) − Σm(f⁻))
+    for k in range(6):
+        zeta[v, k] = 0.0
+    _add_m(zeta, v, sp[0], sp[1], sp[2], -1.0)
+    _add_m(zeta, v, sm[0], sm[1], sm[2], 1.0)
+    inv = 0.0 if kappa[v] <= 0.0 else 0.5 / kappa[v]
+    inv *= scale
+    for k in range(6):
+        zeta[v, k] = (zeta[v, k] + mm[k]) * inv + residual[v, k]
+    z = zeta[v]
+    bound = max(z[0] + abs(z[3]) + abs(z[5]),
+                max(z[1] + abs(z[3]) + abs(z[4]), z[2] + abs(z[4]) + abs(z[5])))
+    lam[v] = sym3_max_eigenvalue(z) if bound > threshold else bound
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, residual, zeta,
+                        lam, threshold, size, n_chunks, sptr, sidx, slot):
+    """:func:`separation_tensors` on fixed face chunks (:mod:`sim.chunks`): the chunks
+    scatter their interior nodes' sums in face order, a shared node's corners write
+    ``(f⁺, f⁻)`` into their slots and the node adds them in face order."""
+    M = faces.shape[0]
+    sp = np.zeros((N, 3))  # Σ f⁺
+    sm = np.zeros((N, 3))  # Σ f⁻
+    mm = np.zeros((N, 6))  # Σ m(f⁺) − Σ m(f⁻)
+    scale = np.ones(N)
+    if use_scale:
+        wsum = np.zeros(N)
+        asum = np.zeros(N)
+        for c in nb.prange(n_chunks):
+            for f in range(c * size, min(M, (c + 1) * size)):
+                for i in range(3):
+                    k = sidx[3 * f + i]
+                    if k >= 0:
+                        slot[k, 0] = W[f, 12] * face_scale[f]
+                        slot[k, 1] = W[f, 12]
+                    else:
+                        wsum[faces[f, i]] += W[f, 12] * face_scale[f]
+                        asum[faces[f, i]] += W[f, 12]
+        for v in nb.prange(N):
+            for k in range(sptr[v], sptr[v + 1]):
+                wsum[v] += slot[k, 0]
+                asum[v] += slot[k, 1]
+            if asum[v] > 0.0:
+                scale[v] = wsum[v] / asum[v]
+    for c in nb.prange(n_chunks):
+        for f in range(c * size, min(M, (c + 1) * size)):
+            l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
+            a = W[f, 12]
+            p1 = max(l1, 0.0)
+            p2 = max(l2, 0.0)
+            n1 = min(l1, 0.0)
+            n2 = min(l2, 0.0)
+            for i in range(3):
+                k = sidx[3 * f + i]
+                if k >= 0:
+                    for j in range(6):
+                        slot[k, j] = 0.0
+            if p1 > 0.0:
+                t11 = p1 * cs * cs + p2 * sn * sn
+                t22 = p1 * sn * sn + p2 * cs * cs
+                t12 = (p1 - p2) * cs * sn
+                for i in range(3):
+                    x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                    k = sidx[3 * f + i]
+                    if k >= 0:
+                        slot[k, 0] = x
+                        slot[k, 1] = y
+                        slot[k, 2] = z
+                    else:
+                        v = faces[f, i]
+                        sp[v, 0] += x
+                        sp[v, 1] += y
+                        sp[v, 2] += z
+                        _add_m(mm, v, x, y, z, 1.0)
+            if n2 < 0.0:
+                t11 = n1 * cs * cs + n2 * sn * sn
+                t22 = n1 * sn * sn + n2 * cs * cs
+                t12 = (n1 - n2) * cs * sn
+                for i in range(3):
+                    x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                    k = sidx[3 * f + i]
+                    if k >= 0:
+                        slot[k, 3] = x
+                        slot[k, 4] = y
+                        slot[k, 5] = z
+                    else:
+                        v = faces[f, i]
+                        sm[v, 0] += x
+                        sm[v, 1] += y
+                        sm[v, 2] += z
+                        _add_m(mm, v, x, y, z, -1.0)
+    for v in nb.prange(N):
+        for k in range(sptr[v], sptr[v + 1]):
+            sp[v, 0] += slot[k, 0]
+            sp[v, 1] += slot[k, 1]
+            sp[v, 2] += slot[k, 2]
+            _add_m(mm, v, slot[k, 0], slot[k, 1], slot[k, 2], 1.0)
+            sm[v, 0] += slot[k, 3]
+            sm[v, 1] += slot[k, 4]
+            sm[v, 2] += slot[k, 5]
+            _add_m(mm, v, slot[k, 3], slot[k, 4], slot[k, 5], -1.0)
+        _zeta_and_eig(sp[v], sm[v], mm[v], kappa, scale[v], residual, zeta, lam, threshold, v)
+
+
+def separation(faces, W, stress, n_vertices, kappa, face_scale, residual, zeta, lam,
+               threshold=-np.inf, chunks=None):
+    """:func:`separation_tensors`, on every numba thread where ``chunks``
+    (:class:`sim.chunks.Chunks`) has several chunks (the same results for any thread
+    count; rounding may differ from the one-chunk scatter, see :mod:`sim.chunks`)."""
+    if chunks is None or chunks.n_chunks == 1:
+        separation_tensors(faces, W, stress, n_vertices, kappa, face_scale, residual, zeta,
+                           lam, threshold)
+        return
+    _separation_chunked(faces, W, stress, int(n_vertices), kappa,
+                        _NO_SCALE if face_scale is None else face_scale,
+                        face_scale is not None, residual, zeta, lam, float(threshold),
+                        chunks.size, chunks.n_chunks, chunks.sptr, chunks.sidx,
+                        np.empty((max(chunks.n_slots, 1), 6)))
+
+
+_NO_SCALE = np.ones(1)
+
+
 @nb.njit(cache=True)
 def fan_response(faces, W, verts, ptr, inc, kappa):
     """κ_n = λ_max(T_n), T_n = ½ Σ_f A_f m(F_f G_fnᵀ), for the vertices ``verts``.

@@ -58,7 +58,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import relax, separation
+from . import chunks as _chunks, relax, separation
 from .active import LocalRelaxation
 from .chebyshev import DAMPING, ChebyshevRelaxation
 from .constraints import Projectors
@@ -241,6 +241,8 @@ class Simulation:
         self._local: LocalRelaxation | None = None
         self._cheb: ChebyshevRelaxation | None = None
         self._sep_threshold = -math.inf  # local v⁺ are exact above this (sim.active)
+        self._chunk_key: tuple = ()
+        self._chunk_plan: _chunks.Chunks | None = None
 
     # -- kernels on the live arrays
     def _zeroed(self) -> np.ndarray:
@@ -250,6 +252,19 @@ class Simulation:
         if self._projectors.hold_along:
             return np.zeros(m.n_vertices, bool)
         return m.fixed
+
+    def _chunks(self) -> _chunks.Chunks | None:
+        """The face chunks of the current mesh state (:mod:`sim.chunks`), rebuilt when
+        faces changed; None (the one-thread kernels) for a mesh of one chunk, or while
+        faces wait for ``update_geometry``."""
+        m = self.mesh
+        if m.n_faces < 2 * _chunks.CHUNK_FACES or m.dirty_faces:
+            return None
+        key = (m.revision, m.n_faces, m.n_vertices)
+        if key != self._chunk_key:
+            self._chunk_plan = _chunks.build(m.faces, m.n_vertices)
+            self._chunk_key = key
+        return self._chunk_plan
 
     def _dt(self, safety: float) -> float:
         m = self.mesh
@@ -274,7 +289,8 @@ class Simulation:
         if self._local is not None:
             self._sync()
             return self._local.bound(self._zeroed())
-        return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
+        return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices,
+                                      self._chunks())
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
         m = self.mesh
@@ -294,12 +310,14 @@ class Simulation:
         rate = m.rate if with_rate else None
         if self._cheb is not None:
             self.n_evaluations += self._cheb.relax(n_steps, dt, self._zeroed(), proj,
-                                                   m.displacement, rate, self._anchor)
+                                                   m.displacement, rate, self._anchor,
+                                                   self._chunks())
         else:
             if self._g.shape[0] < m.n_vertices:
                 self._g = np.zeros((max(m.n_vertices, 2 * self._g.shape[0]), 3))
             relax.relax_steps(m.faces, m.W, m.stress, self._zeroed(), m.n_vertices, dt,
-                              n_steps, rate, self._g, m.displacement, proj, self._anchor)
+                              n_steps, rate, self._g, m.displacement, proj, self._anchor,
+                              self._chunks())
             self.n_evaluations += n_steps
         self.n_steps += n_steps
         self.time += n_steps * dt
@@ -323,8 +341,8 @@ class Simulation:
             return self._local.separation(face_scale, threshold)
         zeta = np.empty((m.n_vertices, 6))
         lam = np.empty(m.n_vertices)
-        separation.separation_tensors(m.faces, m.W, m.stress, m.n_vertices, m.kappa,
-                                      face_scale, m.residual, zeta, lam, threshold)
+        separation.separation(m.faces, m.W, m.stress, m.n_vertices, m.kappa, face_scale,
+                              m.residual, zeta, lam, threshold, self._chunks())
         return zeta, lam
 
     # -- one pass
@@ -371,7 +389,8 @@ class Simulation:
         self._anchor = 0.0 if params.bond_length is None else \
             1.0 / (params.bond_length * ratio) ** 2
         dt = self._dt0 = self._dt(params.dt_safety)
-        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
+        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices,
+                                              self._chunks())
         self._local = None
         self._cheb = None
         # a rate changes every element each step, and the substrate anchor of a bonded
@@ -458,9 +477,10 @@ class Simulation:
             cand = cand[~np.isin(cand, np.fromiter(self._blocked, np.int64))]
         if cand.size == 0:
             return cand
-        order = cand[np.lexsort((cand, -lam[cand]))]
-        band = params.toughness + params.round_band * (lam[order[0]] - params.toughness)
-        return order[lam[order] >= band]
+        # the band first: early in a mud run nearly every node fails, few are in the band
+        lc = lam[cand]
+        sel = cand[lc >= params.toughness + params.round_band * (lc.max() - params.toughness)]
+        return sel[np.lexsort((sel, -lam[sel]))]
 
     def _relax_for(self, duration: float, dt: float, with_rate: bool) -> None:
         n = min(int(math.ceil(duration / dt - 1e-9)), self._steps_left) if duration > 0 else 0
