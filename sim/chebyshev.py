@@ -49,7 +49,8 @@ import numba as nb
 import numpy as np
 
 from . import chunks as _chunks
-from .relax import face_forces_split, face_strain_rate, gather_forces, relax_steps
+from .relax import (face_forces, face_forces_split, face_strain_rate, gather_forces,
+                    relax_steps)
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
@@ -124,14 +125,14 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
 # ------------------------------------------------------------------ kernels
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_rate,
-             mu, nu, mth, s, M, N, size, n_chunks, sptr, sidx, slot):
+             mu, nu, mth, s, M, N, cptr, cface, csplit, n_chunks, shared, start, count, srow, slot):
     """One ``s``-stage damped RKC step of the relaxation flow (module notes), in place.
 
     Y : 3-tuple of (≥M, 3) stress buffers, Y[0] the state on entry; U : 3-tuple of
     (≥N, 3) displacement buffers, U[0] on entry.  ga, gb : (≥N, 3) scratch.  mu, nu, mth :
-    (s + 1,) stage coefficients (:func:`coefficients`, ``mth = μ̃ h``).  size, n_chunks,
-    sptr, sidx, slot: the face chunks (:class:`sim.chunks.Chunks`) and their slots
-    (≥ n_slots, 3).  Returns the buffer index holding the result.
+    (s + 1,) stage coefficients (:func:`coefficients`, ``mth = μ̃ h``).  cptr … srow: the
+    face chunks (:attr:`sim.chunks.Chunks.arrays`); slot: (≥ n_pool, 3) scratch.
+    Returns the buffer index holding the result.
 
     A stage is one pass over the nodes (anchor, fixed nodes, projector, displacement)
     and one over the faces — the stress update from the projected forces (Eq. 9) fused
@@ -145,8 +146,10 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         ga[n, 2] = 0.0
     Y0 = Y[0]
     for c in nb.prange(n_chunks):
-        for f in range(c * size, min(M, (c + 1) * size)):
-            face_forces_split(faces, W, Y0, f, ga, sidx, slot)
+        for j in range(cptr[c], csplit[c]):
+            face_forces(faces, W, Y0, cface[j], ga)
+        for j in range(csplit[c], cptr[c + 1]):
+            face_forces_split(faces, W, Y0, cface[j], ga, shared, start, count, srow, slot)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):
@@ -158,7 +161,7 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         n_ = nu[j]
         h_ = mth[j]
         for n in nb.prange(N):
-            gather_forces(sptr, slot, n, ga)
+            gather_forces(start, count, slot, n, ga)
             x = ga[n, 0]
             y = ga[n, 1]
             z = ga[n, 2]
@@ -190,7 +193,8 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         yo = Y[out]
         last = j == s
         for c in nb.prange(n_chunks):
-            for f in range(c * size, min(M, (c + 1) * size)):
+            for j in range(cptr[c], cptr[c + 1]):
+                f = cface[j]
                 e0, e1, dsum = face_strain_rate(faces, W, ga, f)
                 e2 = 0.5 * dsum
                 if use_rate:
@@ -200,8 +204,12 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
                 yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
                 yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
                 yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
-                if not last:
-                    face_forces_split(faces, W, yo, f, gb, sidx, slot)
+                if last:
+                    pass
+                elif j < csplit[c]:
+                    face_forces(faces, W, yo, f, gb)
+                else:
+                    face_forces_split(faces, W, yo, f, gb, shared, start, count, srow, slot)
         ga, gb = gb, ga
         prev2 = prev
         prev = out
@@ -271,13 +279,12 @@ class ChebyshevRelaxation:
         U = (disp, self._U[0], self._U[1])
         if chunks is None:
             chunks = _chunks.single(M, N)
-        slot = np.empty((max(chunks.n_slots, 1), 3))
+        slot = np.empty((max(chunks.n_pool, 1), 3))
         n_eval = 0
         for frac, s in steps:
             mu, nu, mt, _ = coefficients(s, self.damping)
             out = rkc_step(m.faces, m.W, Y, U, self._g, self._g2, zeroed, P, use_proj, anchor,
-                           R, use_rate, mu, nu, mt * (frac * T), s, M, N, chunks.size,
-                           chunks.n_chunks, chunks.sptr, chunks.sidx, slot)
+                           R, use_rate, mu, nu, mt * (frac * T), s, M, N, *chunks.arrays, slot)
             if out != 0:
                 m.stress[:M] = Y[out][:M]
                 disp[:N] = U[out][:N]

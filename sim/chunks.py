@@ -3,37 +3,45 @@
 The global kernels (relaxation, Eqs. 4–9; separation, Eq. 3; the stiffness bound) each
 make one pass over the faces that *scatters* per-corner terms into per-node sums.  Two
 threads may not add into one node at once, and per-thread copies of the sums would make
-the rounding depend on the thread count.  Instead the faces are cut into fixed chunks of
-consecutive ids (:func:`chunk_size`: a function of the face count only, never of the
-thread count), and
+the rounding depend on the thread count.  Instead the faces are cut into fixed chunks
+(:func:`chunk_size` consecutive input faces and the faces cracks split off them: a
+function of the mesh only, never of the thread count), and
 
 * a node whose faces all lie in one chunk (*interior*) is summed in place by that chunk,
-  in increasing face order — the order of the one-thread scatter;
+  in the chunk's fixed face order (its faces without a shared corner, then those with
+  one, each in increasing order: the common loop carries no branch);
 * a node with faces in several chunks (*shared*) gets no scatter: each of its corners
   writes its term into its own slot, and a per-node pass adds the slots in increasing
-  face order, starting from 0 — again the one-thread order.
+  face order, starting from 0.
 
 The chunks run in parallel (numba ``prange``), the nodes too; nothing depends on which
 thread runs what, so the results are identical for every thread count (tested), and a
-mesh of one chunk runs the one-thread scatter itself.  Whether a term reaches its node
-through a slot or directly can change the last bit of the sum (the compiler may fuse a
-multiply-add on one path and not on the other), so a mesh of several chunks rounds a
-little differently from the plain scatter; it is deterministic all the same.
+mesh of one chunk runs the one-thread scatter itself.  A mesh of several chunks sums in
+another order than the plain scatter, so it rounds a little differently from it (to
+1e-15 relative); it is deterministic all the same.
 
 Faces are numbered spatially (the input's order, or :func:`sim.periodic.spatial_order`),
-so a chunk is a band of the surface and only nodes near the bands' borders, and those of
-faces a crack insertion appended, are shared (≈ 6–10 % at 300k triangles).
+and a split's children join their parent's chunk, so a chunk is a band of the surface and
+only the nodes along the bands' borders are shared (~4 % at 300k triangles).
+
+A crack changes the fans of a few nodes only, so :class:`Chunks` is updated in place
+after each round (:meth:`Chunks.update`: the changed nodes' rows are rewritten, shared
+rows appended to a slot pool that is compacted when half of it is dead) instead of
+rebuilt.  The same state keeps each node's Gershgorin row of the stiffness
+bound (:func:`sim.relax.stiffness_bound`), summed over its faces in increasing order, so
+the loop's per-round Δt check costs the changed rows and one maximum.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba as nb
 import numpy as np
 
+from .relax import stiffness_terms
+from .separation import incident_csr
+
 CHUNK_FACES = 16384  #: faces per chunk at least: a mesh under 2 × this is one chunk
-MAX_CHUNKS = 64  #: chunks at most (enough for 64 threads)
+MAX_CHUNKS = 64  #: chunks at most at the first build (enough for 64 threads)
 
 
 def chunk_size(n_faces: int) -> int:
@@ -42,75 +50,193 @@ def chunk_size(n_faces: int) -> int:
     return -(-n_faces // n) if n_faces else 1
 
 
-@dataclass(frozen=True)
+@nb.njit(cache=True)
+def _chunk_lists(origin, touch, size, n_chunks):
+    """Faces grouped by chunk (``origin // size``): (cptr, cface, csplit) with chunk c's
+    faces ``cface[cptr[c]:cptr[c + 1]]``, those without a shared corner first (up to
+    ``csplit[c]``), then those with one, each in increasing order."""
+    M = origin.shape[0]
+    cptr = np.zeros(n_chunks + 1, np.int64)
+    nt = np.zeros(n_chunks, np.int64)
+    for f in range(M):
+        c = origin[f] // size
+        cptr[c + 1] += 1
+        if touch[f]:
+            nt[c] += 1
+    for c in range(n_chunks):
+        cptr[c + 1] += cptr[c]
+    csplit = cptr[1:] - nt
+    plain = cptr[:n_chunks].copy()
+    mixed = csplit.copy()
+    cface = np.empty(M, np.int64)
+    for f in range(M):
+        c = origin[f] // size
+        if touch[f]:
+            cface[mixed[c]] = f
+            mixed[c] += 1
+        else:
+            cface[plain[c]] = f
+            plain[c] += 1
+    return cptr, cface, csplit
+
+
+@nb.njit(cache=True)
+def _rows(faces, W, origin, size, verts, ptr, inc, shared, start, count, srow, n_pool, bound):
+    """Rewrite the rows of ``verts[k]`` from their faces ``inc[ptr[k]:ptr[k + 1]]`` (any
+    order): shared flag, slot row (appended at ``n_pool``) and Gershgorin row.  Returns
+    the new pool size, or −1 if the pool is too small (nothing is left half-written
+    that matters: the caller rebuilds)."""
+    need = n_pool
+    for k in range(verts.shape[0]):
+        need += ptr[k + 1] - ptr[k]
+    if need > srow.shape[0]:
+        return -1
+    for k in range(verts.shape[0]):
+        v = verts[k]
+        fs = np.sort(inc[ptr[k]:ptr[k + 1]])
+        r = 0.0
+        lo = np.int64(1 << 62)
+        hi = np.int64(-1)
+        for f in fs:
+            lo = min(lo, origin[f] // size)
+            hi = max(hi, origin[f] // size)
+            i = 0
+            while faces[f, i] != v:
+                i += 1
+            r += stiffness_terms(W, f)[i]
+        bound[v] = r
+        if hi > lo:
+            shared[v] = True
+            start[v] = n_pool
+            count[v] = fs.shape[0]
+            for j in range(fs.shape[0]):
+                srow[n_pool + j] = fs[j]
+            n_pool += fs.shape[0]
+        else:
+            shared[v] = False
+            start[v] = 0
+            count[v] = 0
+    return n_pool
+
+
+@nb.njit(cache=True)
+def _touch(faces, inc, shared, touch):
+    """``touch[f]`` = some corner of face f is at a shared node, for the faces ``inc``."""
+    for j in range(inc.shape[0]):
+        f = inc[j]
+        touch[f] = shared[faces[f, 0]] or shared[faces[f, 1]] or shared[faces[f, 2]]
+
+
+def _grown(a: np.ndarray, n: int, fill) -> np.ndarray:
+    if a.shape[0] >= n:
+        return a
+    b = np.full(max(n, a.shape[0] + a.shape[0] // 4), fill, a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
 class Chunks:
-    """The chunking of one mesh state (rebuild when faces change).
+    """The face chunks of one mesh during a pass (module notes).
 
     Attributes
     ----------
-    size : faces per chunk; chunk c holds faces ``[c·size, (c + 1)·size)``.
-    n_chunks : number of chunks (≥ 1).
-    sptr : (N + 1,) int64 — slots of shared node v are ``sptr[v] … sptr[v + 1] − 1``,
-        in increasing face order (empty rows for interior nodes).
-    sidx : (3 M,) int32 — slot of corner ``3 f + i``, or −1 where its node is interior.
-    n_slots : number of shared corners.
+    size : input faces per chunk: chunk c holds the faces that descend from input faces
+        ``[c·size, (c + 1)·size)`` (``CrackMesh.face_origin``), so a split's children stay
+        in their parent's chunk and the chunks stay bands of the surface.
+    n_chunks : number of chunks.
+    cptr, cface, csplit : (n_chunks + 1,), (M,), (n_chunks,) int64 — chunk c's faces are
+        ``cface[cptr[c]:cptr[c + 1]]``: first those of :attr:`touch` false (up to
+        ``csplit[c]``), which scatter plainly, then the others, each in increasing order.
+    shared : (≥N,) bool — nodes with faces in several chunks.
+    start, count : (≥N,) int64 — shared node v's slots are ``start[v] … + count[v] − 1``
+        (count 0 for interior nodes).
+    srow : (≥n_pool,) int32 — the face of each slot, increasing within a row.
+    touch : (≥M,) bool — faces with a corner at a shared node.
+    n_pool : slots in use, dead rows included (size the slot arrays by it).
+    rows : (≥N,) float64 — each node's Gershgorin row of the stiffness (fixed nodes
+        included; :meth:`bound` leaves them out).
+    revision : the mesh revision (``CrackMesh.revision``) the state describes.
     """
 
-    size: int
-    n_chunks: int
-    sptr: np.ndarray
-    sidx: np.ndarray
-    n_slots: int
+    def __init__(self, mesh, size: int | None = None):
+        self.size = chunk_size(mesh.n_faces) if size is None else max(int(size), 1)
+        self._build(mesh)
+
+    def _build(self, mesh) -> None:
+        N = mesh.n_vertices
+        ptr, inc = incident_csr(mesh.faces, N)
+        self.shared = np.zeros(N, bool)
+        self.start = np.zeros(N, np.int64)
+        self.count = np.zeros(N, np.int64)
+        self.rows = np.zeros(N)
+        self.srow = np.empty(3 * mesh.n_faces, np.int32)
+        self.n_pool = _rows(mesh.faces, mesh.W, mesh.face_origin, self.size, np.arange(N),
+                            ptr, inc, self.shared, self.start, self.count, self.srow, 0,
+                            self.rows)
+        self.touch = np.zeros(mesh.n_faces, bool)
+        _touch(mesh.faces, inc, self.shared, self.touch)
+        self._live = self.n_pool
+        self._set(mesh)
+
+    def _set(self, mesh) -> None:
+        origin = mesh.face_origin
+        self.n_chunks = int(origin.max()) // self.size + 1 if origin.size else 1
+        self.cptr, self.cface, self.csplit = _chunk_lists(origin, self.touch[: mesh.n_faces],
+                                                          self.size, self.n_chunks)
+        self.revision = mesh.revision
+        self._n = mesh.n_vertices
+
+    def update(self, mesh, verts: np.ndarray, ptr: np.ndarray, inc: np.ndarray) -> None:
+        """Rewrite the rows of the nodes ``verts`` whose fans changed (their faces
+        ``inc[ptr[k]:ptr[k + 1]]``), for the mesh at ``mesh.revision``."""
+        N = mesh.n_vertices
+        self.shared = _grown(self.shared, N, False)
+        self.start = _grown(self.start, N, 0)
+        self.count = _grown(self.count, N, 0)
+        self.rows = _grown(self.rows, N, 0.0)
+        self._live -= int(self.count[verts].sum())
+        n = _rows(mesh.faces, mesh.W, mesh.face_origin, self.size, verts, ptr, inc,
+                  self.shared, self.start, self.count, self.srow, self.n_pool, self.rows)
+        if n < 0 or n > 2 * max(self._live + n - self.n_pool, 1024):
+            self._build(mesh)  # pool full or half dead: compact (same rows, same results)
+            return
+        self._live += n - self.n_pool
+        self.n_pool = n
+        self.touch = _grown(self.touch, mesh.n_faces, False)
+        _touch(mesh.faces, inc, self.shared, self.touch)
+        self._set(mesh)
+
+    @property
+    def arrays(self) -> tuple:
+        """``(cptr, cface, csplit, n_chunks, shared, start, count, srow)``: the chunked
+        kernels' arguments, in their order."""
+        return (self.cptr, self.cface, self.csplit, self.n_chunks, self.shared, self.start,
+                self.count, self.srow)
 
     @property
     def shared_fraction(self) -> float:
         """Fraction of the nodes summed through slots."""
-        n = self.sptr.shape[0] - 1
-        return float(np.count_nonzero(np.diff(self.sptr))) / n if n else 0.0
+        return float(np.count_nonzero(self.shared[: self._n])) / max(self._n, 1)
+
+    def bound(self, zeroed: np.ndarray) -> float:
+        """Gershgorin bound on λ_max(K) over the nodes not ``zeroed`` (as
+        :func:`sim.relax.gershgorin_bound`, rounded in face order per node)."""
+        r = self.rows[: self._n][~zeroed[: self._n]]
+        return float(r.max()) if r.size and r.max() > 0 else 0.0
 
 
-@nb.njit(cache=True)
-def _build(faces, n_vertices, size):
-    M = faces.shape[0]
-    N = n_vertices
-    lo = np.empty(N, np.int64)
-    hi = np.empty(N, np.int64)
-    deg = np.zeros(N, np.int64)
-    lo[:] = M
-    hi[:] = -1
-    for f in range(M):
-        c = f // size
-        for i in range(3):
-            v = faces[f, i]
-            lo[v] = min(lo[v], c)
-            hi[v] = max(hi[v], c)
-            deg[v] += 1
-    sptr = np.empty(N + 1, np.int64)
-    sptr[0] = 0
-    for v in range(N):
-        sptr[v + 1] = sptr[v] + (deg[v] if hi[v] > lo[v] else 0)
-    sidx = np.empty(3 * M, np.int32)
-    for f in range(M):
-        for i in range(3):
-            v = faces[f, i]
-            if hi[v] > lo[v]:  # deg[v] counts down the row's free slots
-                k = sptr[v + 1] - deg[v]
-                deg[v] -= 1
-                sidx[3 * f + i] = k
-            else:
-                sidx[3 * f + i] = -1
-    return sptr, sidx
-
-
-def build(faces: np.ndarray, n_vertices: int, size: int | None = None) -> Chunks:
-    """The chunking of ``faces`` (M, 3) over ``n_vertices`` nodes (O(M)); ``size``
-    overrides :func:`chunk_size` (tests)."""
-    size = chunk_size(faces.shape[0]) if size is None else max(int(size), 1)
-    sptr, sidx = _build(faces, n_vertices, size)
-    return Chunks(size, max(-(-faces.shape[0] // size), 1), sptr, sidx, int(sptr[-1]))
-
-
-def single(n_faces: int, n_vertices: int) -> Chunks:
+def single(n_faces: int, n_vertices: int):
     """One chunk, no shared nodes: the plain one-thread scatter (small meshes, tests)."""
-    return Chunks(max(n_faces, 1), 1, np.zeros(n_vertices + 1, np.int64),
-                  np.full(3 * n_faces, -1, np.int32), 0)
+    c = Chunks.__new__(Chunks)
+    c.size, c.n_chunks, c.n_pool, c.revision, c._n, c._live = max(n_faces, 1), 1, 0, -1, \
+        n_vertices, 0
+    c.cptr = np.array([0, n_faces], np.int64)
+    c.csplit = np.array([n_faces], np.int64)
+    c.touch = np.zeros(n_faces, bool)
+    c.cface = np.arange(n_faces, dtype=np.int64)
+    c.shared = np.zeros(n_vertices, bool)
+    c.start = np.zeros(n_vertices, np.int64)
+    c.count = np.zeros(n_vertices, np.int64)
+    c.srow = np.zeros(1, np.int32)
+    c.rows = np.zeros(n_vertices)
+    return c

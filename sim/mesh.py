@@ -214,6 +214,7 @@ class CrackMesh:
         self._rate = np.zeros((M, 3))
         self._sepscale = np.ones(M)  # per-face multiplier of ζ (§4.2.3), inherited
         self._param = fp.copy()
+        self._origin = np.arange(M, dtype=np.int64)  # the input face each face descends from
         self._bary = cb.copy()
         self._cracked = np.zeros(M, bool)  # made or changed by cracking
         self._clamped = np.zeros(M, bool)  # β conditioned (§4.3): cracked faces, input slivers
@@ -234,6 +235,9 @@ class CrackMesh:
         # per-vertex data (sim.constraints); they clear it
         self.changed_vertices: set[int] = set()
         self.revision = 0  #: counts update_geometry calls that changed faces (sim.chunks)
+        #: (vertices, ptr, faces) of the last such call: the vertices whose fans changed,
+        #: and their faces ``faces[ptr[k]:ptr[k + 1]]`` (sim.chunks updates from it)
+        self.last_update: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
         # boundary flags
         fixed_mask = np.zeros(N, bool) if fixed is None else np.asarray(fixed, bool)
@@ -298,6 +302,12 @@ class CrackMesh:
     @property
     def frames(self) -> np.ndarray:
         return self._E[: self.n_faces]
+
+    @property
+    def face_origin(self) -> np.ndarray:
+        """(M,) int64 — the input face each face descends from (a split's children keep
+        their parent's; :mod:`sim.chunks` keeps them in their parent's chunk)."""
+        return self._origin[: self.n_faces]
 
     @property
     def W(self) -> np.ndarray:
@@ -424,7 +434,7 @@ class CrackMesh:
     def _new_face_like(self, f: int) -> int:
         g = self.n_faces
         for name in ("_faces", "_E", "_normal", "_W", "_stress", "_rate", "_sepscale", "_param",
-                     "_bary", "_cracked", "_clamped"):
+                     "_origin", "_bary", "_cracked", "_clamped"):
             setattr(self, name, _grow(getattr(self, name), g + 1))
         # A child inherits its parent's frame, stress, rate and parameter face.
         self._E[g] = self._E[f]
@@ -433,6 +443,7 @@ class CrackMesh:
         self._rate[g] = self._rate[f]
         self._sepscale[g] = self._sepscale[f]
         self._param[g] = self._param[f]
+        self._origin[g] = self._origin[f]
         self.n_faces = g + 1
         return g
 
@@ -603,6 +614,7 @@ class CrackMesh:
         ptr[1:] = np.cumsum([len(x) for x in lists])
         inc = np.fromiter((f for x in lists for f in x), np.int64, count=int(ptr[-1]))
         separation.fan_response(self._faces, self._W, verts, ptr, inc, self._kappa)
+        self.last_update = (verts, ptr, inc)
         return idx.size
 
     @property

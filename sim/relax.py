@@ -118,10 +118,23 @@ def face_stress_step(faces, W, stress, g, dt, f):
     stress[f, 2] += dt * 0.5 * dsum
 
 
+@nb.njit(cache=True, inline="always")
+def slot_index(shared, start, srow, v, f):
+    """Slot of face f's corner at node v, or −1 where v is interior (:mod:`sim.chunks`;
+    a shared node's row is short: a linear search; interior nodes, the rule, cost one flag)."""
+    if not shared[v]:
+        return -1
+    k = start[v]
+    while srow[k] != f:
+        k += 1
+    return k
+
+
 @nb.njit(cache=True, fastmath=True, inline="always")
-def face_forces_split(faces, W, stress, f, out, sidx, slot):
+def face_forces_split(faces, W, stress, f, out, shared, start, count, srow, slot):
     """:func:`face_forces` for chunked kernels (:mod:`sim.chunks`): a corner whose node
-    is shared writes its term ``A F σ G_iᵀ`` into its slot ``sidx[3 f + i]`` instead."""
+    is shared writes its term ``A F σ G_iᵀ`` into its slot (:func:`sim.chunks.slot_index`)
+    instead."""
     a = W[f, 12]
     s11 = stress[f, 0]
     s22 = stress[f, 1]
@@ -131,7 +144,7 @@ def face_forces_split(faces, W, stress, f, out, sidx, slot):
         gi1 = W[f, 2 * i + 1]
         w0 = s11 * gi0 + s12 * gi1
         w1 = s12 * gi0 + s22 * gi1
-        k = sidx[3 * f + i]
+        k = slot_index(shared, start, srow, faces[f, i], f)
         if k >= 0:
             slot[k, 0] = a * (W[f, 6] * w0 + W[f, 7] * w1)
             slot[k, 1] = a * (W[f, 8] * w0 + W[f, 9] * w1)
@@ -144,14 +157,14 @@ def face_forces_split(faces, W, stress, f, out, sidx, slot):
 
 
 @nb.njit(cache=True, fastmath=True, inline="always")
-def gather_forces(sptr, slot, n, out):
+def gather_forces(start, count, slot, n, out):
     """``out[n] = −Σ`` of shared node ``n``'s slots, in increasing face order (the
     one-thread scatter's order; :mod:`sim.chunks`).  Interior nodes are left alone."""
-    if sptr[n + 1] > sptr[n]:
+    if count[n] > 0:
         x = 0.0
         y = 0.0
         z = 0.0
-        for k in range(sptr[n], sptr[n + 1]):
+        for k in range(start[n], start[n] + count[n]):
             x -= slot[k, 0]
             y -= slot[k, 1]
             z -= slot[k, 2]
@@ -162,7 +175,8 @@ def gather_forces(sptr, slot, n, out):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g2, disp,
-                   use_disp, proj, use_proj, anchor, size, n_chunks, sptr, sidx, slot):
+                   use_disp, proj, use_proj, anchor, cptr, cface, csplit, n_chunks, shared,
+                   start, count, srow, slot):
     """The steps of :func:`relax_steps` on fixed face chunks (:mod:`sim.chunks`);
     returns True when the last forces are in ``g2`` rather than ``g``.
 
@@ -182,12 +196,14 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
         cur[n, 1] = 0.0
         cur[n, 2] = 0.0
     for c in nb.prange(n_chunks):
-        for f in range(c * size, min(M, (c + 1) * size)):
-            face_forces_split(faces, W, stress, f, cur, sidx, slot)
+        for j in range(cptr[c], csplit[c]):
+            face_forces(faces, W, stress, cface[j], cur)
+        for j in range(csplit[c], cptr[c + 1]):
+            face_forces_split(faces, W, stress, cface[j], cur, shared, start, count, srow, slot)
     for step in range(n_steps):
         last = step == n_steps - 1
         for n in nb.prange(N):
-            gather_forces(sptr, slot, n, cur)
+            gather_forces(start, count, slot, n, cur)
             if use_disp and anchor > 0.0:
                 cur[n, 0] -= anchor * disp[n, 0]
                 cur[n, 1] -= anchor * disp[n, 1]
@@ -212,14 +228,27 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
                 nxt[n, 1] = 0.0
                 nxt[n, 2] = 0.0
         for c in nb.prange(n_chunks):
-            for f in range(c * size, min(M, (c + 1) * size)):
+            # a chunk's faces with every corner at an interior node scatter plainly, then
+            # those with a shared corner (the branch stays out of the common loop)
+            for j in range(cptr[c], csplit[c]):
+                f = cface[j]
                 face_stress_step(faces, W, stress, cur, dt, f)
                 if use_rate:
                     stress[f, 0] += dt * rate[f, 0]
                     stress[f, 1] += dt * rate[f, 1]
                     stress[f, 2] += dt * rate[f, 2]
                 if not last:
-                    face_forces_split(faces, W, stress, f, nxt, sidx, slot)
+                    face_forces(faces, W, stress, f, nxt)
+            for j in range(csplit[c], cptr[c + 1]):
+                f = cface[j]
+                face_stress_step(faces, W, stress, cur, dt, f)
+                if use_rate:
+                    stress[f, 0] += dt * rate[f, 0]
+                    stress[f, 1] += dt * rate[f, 1]
+                    stress[f, 2] += dt * rate[f, 2]
+                if not last:
+                    face_forces_split(faces, W, stress, f, nxt, shared, start, count, srow,
+                                      slot)
         if not last:
             cur, nxt = nxt, cur
             swapped = not swapped
@@ -337,8 +366,8 @@ def relax_steps(faces, W, stress, fixed, n_vertices, dt, n_steps, rate, g, disp,
                       _NONE3 if rate is None else rate, rate is not None, g, g2,
                       _NONE3 if disp is None else disp, disp is not None,
                       _NONE33 if proj is None else proj, proj is not None, float(anchor),
-                      chunks.size, chunks.n_chunks, chunks.sptr, chunks.sidx,
-                      np.empty((max(chunks.n_slots, 1), 3))):
+                      *chunks.arrays,
+                      np.empty((max(chunks.n_pool, 1), 3))):
         g[:N] = g2[:N]
 
 
@@ -372,31 +401,6 @@ def stiffness_bound(faces, W, fixed, n_vertices, scratch):
         scratch[faces[f, 2]] += r2
     best = 0.0
     for n in range(n_vertices):
-        if not fixed[n] and scratch[n] > best:
-            best = scratch[n]
-    return best
-
-
-@nb.njit(cache=True, parallel=True)
-def _stiffness_chunked(faces, W, fixed, N, size, n_chunks, sptr, sidx, slot, scratch):
-    """:func:`stiffness_bound` on fixed face chunks (:mod:`sim.chunks`)."""
-    M = faces.shape[0]
-    for n in nb.prange(N):
-        scratch[n] = 0.0
-    for c in nb.prange(n_chunks):
-        for f in range(c * size, min(M, (c + 1) * size)):
-            r = stiffness_terms(W, f)
-            for i in range(3):
-                k = sidx[3 * f + i]
-                if k >= 0:
-                    slot[k] = r[i]
-                else:
-                    scratch[faces[f, i]] += r[i]
-    for n in nb.prange(N):
-        for k in range(sptr[n], sptr[n + 1]):
-            scratch[n] += slot[k]
-    best = 0.0
-    for n in range(N):
         if not fixed[n] and scratch[n] > best:
             best = scratch[n]
     return best
@@ -437,15 +441,9 @@ def stiffness_apply(faces, W, fixed, n_vertices, u, out):
             out[v, 2] += a * (W[f, 10] * w0 + W[f, 11] * w1)
 
 
-def gershgorin_bound(faces, W, fixed, n_vertices: int, chunks=None) -> float:
-    """Cheap guaranteed upper bound on λ_max(K) (see :func:`stiffness_bound`), on every
-    numba thread where ``chunks`` (:class:`sim.chunks.Chunks`) has several chunks."""
-    scratch = np.empty(n_vertices)
-    if chunks is None or chunks.n_chunks == 1:
-        return stiffness_bound(faces, W, fixed, n_vertices, scratch)
-    return _stiffness_chunked(faces, W, fixed, int(n_vertices), chunks.size, chunks.n_chunks,
-                              chunks.sptr, chunks.sidx, np.empty(max(chunks.n_slots, 1)),
-                              scratch)
+def gershgorin_bound(faces, W, fixed, n_vertices: int) -> float:
+    """Cheap guaranteed upper bound on λ_max(K) (see :func:`stiffness_bound`)."""
+    return stiffness_bound(faces, W, fixed, n_vertices, np.empty(n_vertices))
 
 
 def max_stiffness_eigenvalue(faces, W, fixed, n_vertices: int, iterations: int = 40) -> float:

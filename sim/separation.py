@@ -40,6 +40,7 @@ import numba as nb
 import numpy as np
 
 from .geometry import _sym2_eig
+from .relax import slot_index
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -167,7 +168,8 @@ def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, residual, zeta,
-                        lam, threshold, size, n_chunks, sptr, sidx, slot):
+                        lam, threshold, cptr, cface, csplit, n_chunks, shared, start, count,
+                        srow, slot):
     """:func:`separation_tensors` on fixed face chunks (:mod:`sim.chunks`): the chunks
     scatter their interior nodes' sums in face order, a shared node's corners write
     ``(f⁺, f⁻)`` into their slots and the node adds them in face order."""
@@ -180,9 +182,11 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
         wsum = np.zeros(N)
         asum = np.zeros(N)
         for c in nb.prange(n_chunks):
-            for f in range(c * size, min(M, (c + 1) * size)):
+            for j in range(cptr[c], cptr[c + 1]):
+                f = cface[j]
                 for i in range(3):
-                    k = sidx[3 * f + i]
+                    k = slot_index(shared, start, srow, faces[f, i], f) \
+                        if j >= csplit[c] else -1
                     if k >= 0:
                         slot[k, 0] = W[f, 12] * face_scale[f]
                         slot[k, 1] = W[f, 12]
@@ -190,31 +194,33 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
                         wsum[faces[f, i]] += W[f, 12] * face_scale[f]
                         asum[faces[f, i]] += W[f, 12]
         for v in nb.prange(N):
-            for k in range(sptr[v], sptr[v + 1]):
+            for k in range(start[v], start[v] + count[v]):
                 wsum[v] += slot[k, 0]
                 asum[v] += slot[k, 1]
             if asum[v] > 0.0:
                 scale[v] = wsum[v] / asum[v]
     for c in nb.prange(n_chunks):
-        for f in range(c * size, min(M, (c + 1) * size)):
+        for j in range(cptr[c], cptr[c + 1]):
+            f = cface[j]
             l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
             a = W[f, 12]
             p1 = max(l1, 0.0)
             p2 = max(l2, 0.0)
             n1 = min(l1, 0.0)
             n2 = min(l2, 0.0)
+            mixed = j >= csplit[c]  # a corner at a shared node
             for i in range(3):
-                k = sidx[3 * f + i]
+                k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
                 if k >= 0:
-                    for j in range(6):
-                        slot[k, j] = 0.0
+                    for q in range(6):
+                        slot[k, q] = 0.0
             if p1 > 0.0:
                 t11 = p1 * cs * cs + p2 * sn * sn
                 t22 = p1 * sn * sn + p2 * cs * cs
                 t12 = (p1 - p2) * cs * sn
                 for i in range(3):
                     x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-                    k = sidx[3 * f + i]
+                    k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
                     if k >= 0:
                         slot[k, 0] = x
                         slot[k, 1] = y
@@ -231,7 +237,7 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
                 t12 = (n1 - n2) * cs * sn
                 for i in range(3):
                     x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-                    k = sidx[3 * f + i]
+                    k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
                     if k >= 0:
                         slot[k, 3] = x
                         slot[k, 4] = y
@@ -243,7 +249,7 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
                         sm[v, 2] += z
                         _add_m(mm, v, x, y, z, -1.0)
     for v in nb.prange(N):
-        for k in range(sptr[v], sptr[v + 1]):
+        for k in range(start[v], start[v] + count[v]):
             sp[v, 0] += slot[k, 0]
             sp[v, 1] += slot[k, 1]
             sp[v, 2] += slot[k, 2]
@@ -267,8 +273,8 @@ def separation(faces, W, stress, n_vertices, kappa, face_scale, residual, zeta, 
     _separation_chunked(faces, W, stress, int(n_vertices), kappa,
                         _NO_SCALE if face_scale is None else face_scale,
                         face_scale is not None, residual, zeta, lam, float(threshold),
-                        chunks.size, chunks.n_chunks, chunks.sptr, chunks.sidx,
-                        np.empty((max(chunks.n_slots, 1), 6)))
+                        *chunks.arrays,
+                        np.empty((max(chunks.n_pool, 1), 6)))
 
 
 _NO_SCALE = np.ones(1)

@@ -241,8 +241,7 @@ class Simulation:
         self._local: LocalRelaxation | None = None
         self._cheb: ChebyshevRelaxation | None = None
         self._sep_threshold = -math.inf  # local v⁺ are exact above this (sim.active)
-        self._chunk_key: tuple = ()
-        self._chunk_plan: _chunks.Chunks | None = None
+        self._chunk_state: _chunks.Chunks | None = None
 
     # -- kernels on the live arrays
     def _zeroed(self) -> np.ndarray:
@@ -254,17 +253,18 @@ class Simulation:
         return m.fixed
 
     def _chunks(self) -> _chunks.Chunks | None:
-        """The face chunks of the current mesh state (:mod:`sim.chunks`), rebuilt when
-        faces changed; None (the one-thread kernels) for a mesh of one chunk, or while
-        faces wait for ``update_geometry``."""
+        """The face chunks of the current mesh state (:mod:`sim.chunks`), updated from the
+        mesh's last change or rebuilt; None (the one-thread kernels) for a mesh of one
+        chunk, or while faces wait for ``update_geometry``."""
         m = self.mesh
         if m.n_faces < 2 * _chunks.CHUNK_FACES or m.dirty_faces:
             return None
-        key = (m.revision, m.n_faces, m.n_vertices)
-        if key != self._chunk_key:
-            self._chunk_plan = _chunks.build(m.faces, m.n_vertices)
-            self._chunk_key = key
-        return self._chunk_plan
+        c = self._chunk_state
+        if c is not None and c.revision == m.revision - 1 and m.last_update is not None:
+            c.update(m, *m.last_update)
+        elif c is None or c.revision != m.revision:
+            c = self._chunk_state = _chunks.Chunks(m)
+        return c
 
     def _dt(self, safety: float) -> float:
         m = self.mesh
@@ -289,8 +289,10 @@ class Simulation:
         if self._local is not None:
             self._sync()
             return self._local.bound(self._zeroed())
-        return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices,
-                                      self._chunks())
+        c = self._chunks()
+        if c is not None:
+            return c.bound(self._zeroed())
+        return relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices)
 
     def relax(self, n_steps: int, dt: float, with_rate: bool) -> None:
         m = self.mesh
@@ -389,8 +391,7 @@ class Simulation:
         self._anchor = 0.0 if params.bond_length is None else \
             1.0 / (params.bond_length * ratio) ** 2
         dt = self._dt0 = self._dt(params.dt_safety)
-        self._bound0 = relax.gershgorin_bound(m.faces, m.W, self._zeroed(), m.n_vertices,
-                                              self._chunks())
+        self._chunk_state = None  # a new pass: chunks sized for its mesh
         self._local = None
         self._cheb = None
         # a rate changes every element each step, and the substrate anchor of a bonded
@@ -400,6 +401,7 @@ class Simulation:
             self._sep_threshold = -math.inf
         elif params.integrator == "chebyshev":
             self._cheb = ChebyshevRelaxation(m, params.damping)
+        self._bound0 = self._bound()
         t_event = params.relax_time_per_event * ratio
         t_idle = max(params.relax_time_per_event, dt) * ratio * ratio
         # Waiting for a stress rate to fail a node stops once the rate has added STALL_TAUS

@@ -42,25 +42,29 @@ def test_chunk_size_depends_on_the_face_count_only():
     assert -(-10**8 // chunks.chunk_size(10**8)) == chunks.MAX_CHUNKS
 
 
+def _rows_of(c, n):
+    return [c.srow[c.start[v]:c.start[v] + c.count[v]].tolist() for v in range(n)]
+
+
 @settings(max_examples=25, deadline=None)
 @given(cells=st.integers(3, 14), size=st.integers(1, 90), seed=st.integers(0, 9))
 def test_shared_nodes_are_exactly_those_of_several_chunks(cells, size, seed):
     pos, faces = primitives.plane(cells, rng=seed)
     faces = faces[np.random.default_rng(seed).permutation(len(faces))]  # any numbering
-    N = len(pos)
-    c = chunks.build(faces, N, size)
+    m = CrackMesh(pos, faces)
+    N = m.n_vertices
+    c = chunks.Chunks(m, size)
     chunk_of = np.arange(len(faces)) // size
+    rows = _rows_of(c, N)
     for v in range(N):
-        fs, corner = np.nonzero(faces == v)
+        fs = np.nonzero(m.faces == v)[0]
         several = np.unique(chunk_of[fs]).size > 1
-        row = np.arange(c.sptr[v], c.sptr[v + 1])
-        slots = c.sidx[3 * fs + corner]
-        if several:
-            # one slot per corner, in increasing face order
-            assert np.array_equal(slots[np.argsort(fs)], row)
-        else:
-            assert row.size == 0 and np.all(slots == -1)
-    assert c.n_slots == c.sptr[-1] == np.count_nonzero(c.sidx >= 0)
+        assert c.shared[v] == several
+        # shared: one slot per corner, in increasing face order; interior: none
+        assert rows[v] == (sorted(fs.tolist()) if several else [])
+    assert np.array_equal(c.touch[: m.n_faces], c.shared[m.faces].any(axis=1))
+    assert c.bound(m.fixed) == pytest.approx(relax.gershgorin_bound(m.faces, m.W, m.fixed, N),
+                                             rel=1e-14)
 
 
 def _relax(m, ch, n_threads, **kw):
@@ -88,7 +92,7 @@ def test_relaxation_on_chunks_is_identical_on_every_thread_count(variant):
         proj = np.tile(np.eye(3), (N, 1, 1))
         proj[:, 2, 2] = 0.0
         kw = dict(fixed=fixed, proj=proj, anchor=0.3, rate=rng.normal(0, 0.1, m.stress.shape))
-    ch = chunks.build(m.faces, N, 37)  # many small chunks: a third of the nodes shared
+    ch = chunks.Chunks(m, 37)  # many small chunks: a third of the nodes shared
     assert ch.n_chunks > 20 and ch.shared_fraction > 0.2
     one = _relax(m, ch, 1, **kw)
     two = _relax(m, ch, THREADS, **kw)
@@ -102,37 +106,34 @@ def test_relaxation_on_chunks_is_identical_on_every_thread_count(variant):
 def test_one_chunk_is_the_plain_scatter_bit_for_bit():
     m = _cracked_mesh()
     m.stress[:] += np.random.default_rng(2).normal(0, 0.2, m.stress.shape)
-    one = _relax(m, chunks.build(m.faces, m.n_vertices, m.n_faces), 1)
+    one = _relax(m, chunks.Chunks(m, m.n_faces), 1)
     plain = _relax(m, None, 1)
     assert all(np.array_equal(a, b) for a, b in zip(one, plain))
 
 
 @needs_two
 @pytest.mark.parametrize("scaled", [False, True])
-def test_separation_and_bound_on_chunks(scaled):
+def test_separation_on_chunks(scaled):
     m = _cracked_mesh()
     rng = np.random.default_rng(7)
     m.stress[:] += rng.normal(0, 0.3, m.stress.shape)
     N = m.n_vertices
     scale = rng.uniform(0.5, 2.0, m.n_faces) if scaled else None
-    ch = chunks.build(m.faces, N, 41)
+    ch = chunks.Chunks(m, 41)
     out = []
     for n in (1, THREADS):
         _threads(n)
         z, lam = np.empty((N, 6)), np.empty(N)
         separation.separation(m.faces, m.W, m.stress, N, m.kappa, scale, m.residual, z, lam,
                               0.5, ch)
-        out.append((z, lam, relax.gershgorin_bound(m.faces, m.W, m.fixed, N, ch)))
+        out.append((z, lam))
     z0, lam0 = np.empty((N, 6)), np.empty(N)
     separation.separation_tensors(m.faces, m.W, m.stress, N, m.kappa, scale, m.residual, z0,
                                   lam0, 0.5)
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
-    assert out[0][2] == out[1][2]
     assert np.allclose(out[0][0], z0, rtol=0, atol=1e-12)
     exact = lam0 > 0.5  # where the eigenvalue is solved (elsewhere a bound ≤ 0.5)
     assert exact.any() and np.allclose(out[0][1][exact], lam0[exact], rtol=0, atol=1e-12)
-    assert out[0][2] == pytest.approx(relax.gershgorin_bound(m.faces, m.W, m.fixed, N),
-                                      rel=1e-14)
 
 
 @needs_two
@@ -140,7 +141,7 @@ def test_chebyshev_stages_on_chunks_are_identical_on_every_thread_count():
     m = _cracked_mesh()
     m.stress[:] += np.random.default_rng(3).normal(0, 0.2, m.stress.shape)
     N = m.n_vertices
-    ch = chunks.build(m.faces, N, 33)
+    ch = chunks.Chunks(m, 33)
     dt = relax.stable_dt(m.faces, m.W, m.fixed, N, 0.9)
     out = []
     for n in (1, THREADS, 1):
@@ -167,9 +168,19 @@ def test_whole_run_on_chunks_gives_the_same_cracks_on_every_thread_count(monkeyp
         m = CrackMesh(*primitives.plane(30, rng=2))
         sim = Simulation(m, 4)
         sim.run(SimParams(), [UniformShrinkage(1.0, jitter=0.05)])
-        assert sim._chunks() is not None and sim._chunks().n_chunks > 1
+        c = sim._chunks()
+        assert c is not None and c.n_chunks > 1 and c.revision == m.revision
+        # updated round by round, the state equals a fresh build of the final mesh
+        fresh = chunks.Chunks(m, c.size)
+        N = m.n_vertices
+        assert np.array_equal(c.shared[:N], fresh.shared[:N])
+        assert _rows_of(c, N) == _rows_of(fresh, N)
+        assert np.array_equal(c.rows[:N], fresh.rows[:N])
+        assert np.array_equal(c.touch[: m.n_faces], fresh.touch[: m.n_faces])
+        assert np.array_equal(c.cface, fresh.cface)
         res = sim.result()
-        records.append((np.column_stack([res.crack_roots, res.crack_event]), res.displacement, sim.n_events))
+        record = np.column_stack([res.crack_roots, res.crack_event])
+        records.append((record, res.displacement, sim.n_events))
     assert records[0][2] > 50
     assert np.array_equal(records[0][0], records[1][0])
     assert np.array_equal(records[0][1], records[1][1])  # the displacement (Eq. 15)
