@@ -125,7 +125,8 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
 # ------------------------------------------------------------------ kernels
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_rate,
-             mu, nu, mth, s, M, N, cptr, cface, csplit, n_chunks, shared, start, count, srow, slot):
+             mu, nu, mth, s, M, N, cptr, clo, chi, csplit, n_chunks, shared, start, count, srow,
+             slot):
     """One ``s``-stage damped RKC step of the relaxation flow (module notes), in place.
 
     Y : 3-tuple of (≥M, 3) stress buffers, Y[0] the state on entry; U : 3-tuple of
@@ -146,10 +147,12 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         ga[n, 2] = 0.0
     Y0 = Y[0]
     for c in nb.prange(n_chunks):
-        for j in range(cptr[c], csplit[c]):
-            face_forces(faces, W, Y0, cface[j], ga)
-        for j in range(csplit[c], cptr[c + 1]):
-            face_forces_split(faces, W, Y0, cface[j], ga, shared, start, count, srow, slot)
+        for r in range(cptr[c], csplit[c]):
+            for f in range(clo[r], chi[r]):
+                face_forces(faces, W, Y0, f, ga)
+        for r in range(csplit[c], cptr[c + 1]):
+            for f in range(clo[r], chi[r]):
+                face_forces_split(faces, W, Y0, f, ga, shared, start, srow, slot)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):
@@ -161,7 +164,7 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         n_ = nu[j]
         h_ = mth[j]
         for n in nb.prange(N):
-            gather_forces(start, count, slot, n, ga)
+            gather_forces(shared, start, count, slot, n, ga)
             x = ga[n, 0]
             y = ga[n, 1]
             z = ga[n, 2]
@@ -193,23 +196,24 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         yo = Y[out]
         last = j == s
         for c in nb.prange(n_chunks):
-            for j in range(cptr[c], cptr[c + 1]):
-                f = cface[j]
-                e0, e1, dsum = face_strain_rate(faces, W, ga, f)
-                e2 = 0.5 * dsum
-                if use_rate:
-                    e0 += rate[f, 0]
-                    e1 += rate[f, 1]
-                    e2 += rate[f, 2]
-                yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
-                yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
-                yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
-                if last:
-                    pass
-                elif j < csplit[c]:
-                    face_forces(faces, W, yo, f, gb)
-                else:
-                    face_forces_split(faces, W, yo, f, gb, shared, start, count, srow, slot)
+            for r in range(cptr[c], cptr[c + 1]):
+                mixed = r >= csplit[c]  # the run's faces have a corner at a shared node
+                for f in range(clo[r], chi[r]):
+                    e0, e1, dsum = face_strain_rate(faces, W, ga, f)
+                    e2 = 0.5 * dsum
+                    if use_rate:
+                        e0 += rate[f, 0]
+                        e1 += rate[f, 1]
+                        e2 += rate[f, 2]
+                    yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
+                    yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
+                    yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
+                    if last:
+                        pass
+                    elif mixed:
+                        face_forces_split(faces, W, yo, f, gb, shared, start, srow, slot)
+                    else:
+                        face_forces(faces, W, yo, f, gb)
         ga, gb = gb, ga
         prev2 = prev
         prev = out

@@ -52,32 +52,58 @@ def chunk_size(n_faces: int) -> int:
 
 @nb.njit(cache=True)
 def _chunk_lists(origin, touch, size, n_chunks):
-    """Faces grouped by chunk (``origin // size``): (cptr, cface, csplit) with chunk c's
-    faces ``cface[cptr[c]:cptr[c + 1]]``, those without a shared corner first (up to
-    ``csplit[c]``), then those with one, each in increasing order."""
+    """Faces grouped by chunk (``origin // size``) as runs of consecutive faces:
+    (cptr, clo, chi, csplit) with chunk c's runs ``cptr[c] … cptr[c + 1] − 1``, run r the
+    faces ``clo[r] … chi[r] − 1``; first the runs of faces without a shared corner (up
+    to run ``csplit[c]``), then those with one, each group in increasing face order.
+    Runs, not a face list: the kernels loop over face numbers directly (an index array
+    per face cost 6–8 % of a step), and a chunk's faces are a few long runs (its band)
+    plus the cracks' children, appended at the end."""
     M = origin.shape[0]
-    cptr = np.zeros(n_chunks + 1, np.int64)
+    start = np.zeros(n_chunks + 1, np.int64)
     nt = np.zeros(n_chunks, np.int64)
     for f in range(M):
         c = origin[f] // size
-        cptr[c + 1] += 1
+        start[c + 1] += 1
         if touch[f]:
             nt[c] += 1
     for c in range(n_chunks):
-        cptr[c + 1] += cptr[c]
-    csplit = cptr[1:] - nt
-    plain = cptr[:n_chunks].copy()
-    mixed = csplit.copy()
-    cface = np.empty(M, np.int64)
+        start[c + 1] += start[c]
+    plain = start[:n_chunks].copy()
+    mixed = start[1:] - nt
+    gsplit = mixed.copy()
+    order = np.empty(M, np.int64)
     for f in range(M):
         c = origin[f] // size
         if touch[f]:
-            cface[mixed[c]] = f
+            order[mixed[c]] = f
             mixed[c] += 1
         else:
-            cface[plain[c]] = f
+            order[plain[c]] = f
             plain[c] += 1
-    return cptr, cface, csplit
+    # compress each group (chunk c's plain faces, then its mixed ones) into runs
+    cptr = np.zeros(n_chunks + 1, np.int64)
+    csplit = np.zeros(n_chunks, np.int64)
+    clo = np.empty(M, np.int64)
+    chi = np.empty(M, np.int64)
+    r = 0
+    for c in range(n_chunks):
+        cptr[c] = r
+        for g in range(2):
+            if g == 1:
+                csplit[c] = r
+            lo = start[c] if g == 0 else gsplit[c]
+            hi = gsplit[c] if g == 0 else start[c + 1]
+            for j in range(lo, hi):
+                f = order[j]
+                if j > lo and f == chi[r - 1]:
+                    chi[r - 1] = f + 1
+                else:
+                    clo[r] = f
+                    chi[r] = f + 1
+                    r += 1
+    cptr[n_chunks] = r
+    return cptr, clo[:r].copy(), chi[:r].copy(), csplit
 
 
 @nb.njit(cache=True)
@@ -144,9 +170,10 @@ class Chunks:
         ``[c·size, (c + 1)·size)`` (``CrackMesh.face_origin``), so a split's children stay
         in their parent's chunk and the chunks stay bands of the surface.
     n_chunks : number of chunks.
-    cptr, cface, csplit : (n_chunks + 1,), (M,), (n_chunks,) int64 — chunk c's faces are
-        ``cface[cptr[c]:cptr[c + 1]]``: first those of :attr:`touch` false (up to
-        ``csplit[c]``), which scatter plainly, then the others, each in increasing order.
+    cptr, clo, chi, csplit : (n_chunks + 1,), (R,), (R,), (n_chunks,) int64 — chunk c's
+        faces as runs: run r (``cptr[c] ≤ r < cptr[c + 1]``) is the faces
+        ``clo[r] … chi[r] − 1``; first the runs of :attr:`touch` false (up to run
+        ``csplit[c]``), which scatter plainly, then the others, in increasing face order.
     shared : (≥N,) bool — nodes with faces in several chunks.
     start, count : (≥N,) int64 — shared node v's slots are ``start[v] … + count[v] − 1``
         (count 0 for interior nodes).
@@ -181,8 +208,8 @@ class Chunks:
     def _set(self, mesh) -> None:
         origin = mesh.face_origin
         self.n_chunks = int(origin.max()) // self.size + 1 if origin.size else 1
-        self.cptr, self.cface, self.csplit = _chunk_lists(origin, self.touch[: mesh.n_faces],
-                                                          self.size, self.n_chunks)
+        self.cptr, self.clo, self.chi, self.csplit = _chunk_lists(
+            origin, self.touch[: mesh.n_faces], self.size, self.n_chunks)
         self.revision = mesh.revision
         self._n = mesh.n_vertices
 
@@ -208,9 +235,9 @@ class Chunks:
 
     @property
     def arrays(self) -> tuple:
-        """``(cptr, cface, csplit, n_chunks, shared, start, count, srow)``: the chunked
-        kernels' arguments, in their order."""
-        return (self.cptr, self.cface, self.csplit, self.n_chunks, self.shared, self.start,
+        """``(cptr, clo, chi, csplit, n_chunks, shared, start, count, srow)``: the
+        chunked kernels' arguments, in their order."""
+        return (self.cptr, self.clo, self.chi, self.csplit, self.n_chunks, self.shared, self.start,
                 self.count, self.srow)
 
     @property
@@ -230,10 +257,11 @@ def single(n_faces: int, n_vertices: int):
     c = Chunks.__new__(Chunks)
     c.size, c.n_chunks, c.n_pool, c.revision, c._n, c._live = max(n_faces, 1), 1, 0, -1, \
         n_vertices, 0
-    c.cptr = np.array([0, n_faces], np.int64)
-    c.csplit = np.array([n_faces], np.int64)
+    c.cptr = np.array([0, 1], np.int64)
+    c.clo = np.array([0], np.int64)
+    c.chi = np.array([n_faces], np.int64)
+    c.csplit = np.array([1], np.int64)
     c.touch = np.zeros(n_faces, bool)
-    c.cface = np.arange(n_faces, dtype=np.int64)
     c.shared = np.zeros(n_vertices, bool)
     c.start = np.zeros(n_vertices, np.int64)
     c.count = np.zeros(n_vertices, np.int64)

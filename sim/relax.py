@@ -131,7 +131,7 @@ def slot_index(shared, start, srow, v, f):
 
 
 @nb.njit(cache=True, fastmath=True, inline="always")
-def face_forces_split(faces, W, stress, f, out, shared, start, count, srow, slot):
+def face_forces_split(faces, W, stress, f, out, shared, start, srow, slot):
     """:func:`face_forces` for chunked kernels (:mod:`sim.chunks`): a corner whose node
     is shared writes its term ``A F σ G_iᵀ`` into its slot (:func:`sim.chunks.slot_index`)
     instead."""
@@ -157,10 +157,11 @@ def face_forces_split(faces, W, stress, f, out, shared, start, count, srow, slot
 
 
 @nb.njit(cache=True, fastmath=True, inline="always")
-def gather_forces(start, count, slot, n, out):
+def gather_forces(shared, start, count, slot, n, out):
     """``out[n] = −Σ`` of shared node ``n``'s slots, in increasing face order (the
-    one-thread scatter's order; :mod:`sim.chunks`).  Interior nodes are left alone."""
-    if count[n] > 0:
+    one-thread scatter's order; :mod:`sim.chunks`).  Interior nodes are left alone (the
+    test reads their one-byte flag, not their row)."""
+    if shared[n]:
         x = 0.0
         y = 0.0
         z = 0.0
@@ -175,7 +176,7 @@ def gather_forces(start, count, slot, n, out):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g2, disp,
-                   use_disp, proj, use_proj, anchor, cptr, cface, csplit, n_chunks, shared,
+                   use_disp, proj, use_proj, anchor, cptr, clo, chi, csplit, n_chunks, shared,
                    start, count, srow, slot):
     """The steps of :func:`relax_steps` on fixed face chunks (:mod:`sim.chunks`);
     returns True when the last forces are in ``g2`` rather than ``g``.
@@ -187,7 +188,6 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
     (shared nodes' sums, anchor, fixed nodes, projector, displacement) runs over the
     nodes in parallel.
     """
-    M = faces.shape[0]
     cur = g
     nxt = g2
     swapped = False
@@ -196,14 +196,16 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
         cur[n, 1] = 0.0
         cur[n, 2] = 0.0
     for c in nb.prange(n_chunks):
-        for j in range(cptr[c], csplit[c]):
-            face_forces(faces, W, stress, cface[j], cur)
-        for j in range(csplit[c], cptr[c + 1]):
-            face_forces_split(faces, W, stress, cface[j], cur, shared, start, count, srow, slot)
+        for r in range(cptr[c], csplit[c]):
+            for f in range(clo[r], chi[r]):
+                face_forces(faces, W, stress, f, cur)
+        for r in range(csplit[c], cptr[c + 1]):
+            for f in range(clo[r], chi[r]):
+                face_forces_split(faces, W, stress, f, cur, shared, start, srow, slot)
     for step in range(n_steps):
         last = step == n_steps - 1
         for n in nb.prange(N):
-            gather_forces(start, count, slot, n, cur)
+            gather_forces(shared, start, count, slot, n, cur)
             if use_disp and anchor > 0.0:
                 cur[n, 0] -= anchor * disp[n, 0]
                 cur[n, 1] -= anchor * disp[n, 1]
@@ -230,25 +232,24 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
         for c in nb.prange(n_chunks):
             # a chunk's faces with every corner at an interior node scatter plainly, then
             # those with a shared corner (the branch stays out of the common loop)
-            for j in range(cptr[c], csplit[c]):
-                f = cface[j]
-                face_stress_step(faces, W, stress, cur, dt, f)
-                if use_rate:
-                    stress[f, 0] += dt * rate[f, 0]
-                    stress[f, 1] += dt * rate[f, 1]
-                    stress[f, 2] += dt * rate[f, 2]
-                if not last:
-                    face_forces(faces, W, stress, f, nxt)
-            for j in range(csplit[c], cptr[c + 1]):
-                f = cface[j]
-                face_stress_step(faces, W, stress, cur, dt, f)
-                if use_rate:
-                    stress[f, 0] += dt * rate[f, 0]
-                    stress[f, 1] += dt * rate[f, 1]
-                    stress[f, 2] += dt * rate[f, 2]
-                if not last:
-                    face_forces_split(faces, W, stress, f, nxt, shared, start, count, srow,
-                                      slot)
+            for r in range(cptr[c], csplit[c]):
+                for f in range(clo[r], chi[r]):
+                    face_stress_step(faces, W, stress, cur, dt, f)
+                    if use_rate:
+                        stress[f, 0] += dt * rate[f, 0]
+                        stress[f, 1] += dt * rate[f, 1]
+                        stress[f, 2] += dt * rate[f, 2]
+                    if not last:
+                        face_forces(faces, W, stress, f, nxt)
+            for r in range(csplit[c], cptr[c + 1]):
+                for f in range(clo[r], chi[r]):
+                    face_stress_step(faces, W, stress, cur, dt, f)
+                    if use_rate:
+                        stress[f, 0] += dt * rate[f, 0]
+                        stress[f, 1] += dt * rate[f, 1]
+                        stress[f, 2] += dt * rate[f, 2]
+                    if not last:
+                        face_forces_split(faces, W, stress, f, nxt, shared, start, srow, slot)
         if not last:
             cur, nxt = nxt, cur
             swapped = not swapped

@@ -168,12 +168,11 @@ def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, residual, zeta,
-                        lam, threshold, cptr, cface, csplit, n_chunks, shared, start, count,
-                        srow, slot):
+                        lam, threshold, cptr, clo, chi, csplit, n_chunks, shared, start,
+                        count, srow, slot):
     """:func:`separation_tensors` on fixed face chunks (:mod:`sim.chunks`): the chunks
     scatter their interior nodes' sums in face order, a shared node's corners write
     ``(f⁺, f⁻)`` into their slots and the node adds them in face order."""
-    M = faces.shape[0]
     sp = np.zeros((N, 3))  # Σ f⁺
     sm = np.zeros((N, 3))  # Σ f⁻
     mm = np.zeros((N, 6))  # Σ m(f⁺) − Σ m(f⁻)
@@ -182,17 +181,17 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
         wsum = np.zeros(N)
         asum = np.zeros(N)
         for c in nb.prange(n_chunks):
-            for j in range(cptr[c], cptr[c + 1]):
-                f = cface[j]
-                for i in range(3):
-                    k = slot_index(shared, start, srow, faces[f, i], f) \
-                        if j >= csplit[c] else -1
-                    if k >= 0:
-                        slot[k, 0] = W[f, 12] * face_scale[f]
-                        slot[k, 1] = W[f, 12]
-                    else:
-                        wsum[faces[f, i]] += W[f, 12] * face_scale[f]
-                        asum[faces[f, i]] += W[f, 12]
+            for r in range(cptr[c], cptr[c + 1]):
+                mixed = r >= csplit[c]
+                for f in range(clo[r], chi[r]):
+                    for i in range(3):
+                        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
+                        if k >= 0:
+                            slot[k, 0] = W[f, 12] * face_scale[f]
+                            slot[k, 1] = W[f, 12]
+                        else:
+                            wsum[faces[f, i]] += W[f, 12] * face_scale[f]
+                            asum[faces[f, i]] += W[f, 12]
         for v in nb.prange(N):
             for k in range(start[v], start[v] + count[v]):
                 wsum[v] += slot[k, 0]
@@ -200,54 +199,54 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
             if asum[v] > 0.0:
                 scale[v] = wsum[v] / asum[v]
     for c in nb.prange(n_chunks):
-        for j in range(cptr[c], cptr[c + 1]):
-            f = cface[j]
-            l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
-            a = W[f, 12]
-            p1 = max(l1, 0.0)
-            p2 = max(l2, 0.0)
-            n1 = min(l1, 0.0)
-            n2 = min(l2, 0.0)
-            mixed = j >= csplit[c]  # a corner at a shared node
-            for i in range(3):
-                k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-                if k >= 0:
-                    for q in range(6):
-                        slot[k, q] = 0.0
-            if p1 > 0.0:
-                t11 = p1 * cs * cs + p2 * sn * sn
-                t22 = p1 * sn * sn + p2 * cs * cs
-                t12 = (p1 - p2) * cs * sn
+        for r in range(cptr[c], cptr[c + 1]):
+            mixed = r >= csplit[c]  # the run's faces have a corner at a shared node
+            for f in range(clo[r], chi[r]):
+                l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
+                a = W[f, 12]
+                p1 = max(l1, 0.0)
+                p2 = max(l2, 0.0)
+                n1 = min(l1, 0.0)
+                n2 = min(l2, 0.0)
                 for i in range(3):
-                    x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
                     k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
                     if k >= 0:
-                        slot[k, 0] = x
-                        slot[k, 1] = y
-                        slot[k, 2] = z
-                    else:
-                        v = faces[f, i]
-                        sp[v, 0] += x
-                        sp[v, 1] += y
-                        sp[v, 2] += z
-                        _add_m(mm, v, x, y, z, 1.0)
-            if n2 < 0.0:
-                t11 = n1 * cs * cs + n2 * sn * sn
-                t22 = n1 * sn * sn + n2 * cs * cs
-                t12 = (n1 - n2) * cs * sn
-                for i in range(3):
-                    x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-                    k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-                    if k >= 0:
-                        slot[k, 3] = x
-                        slot[k, 4] = y
-                        slot[k, 5] = z
-                    else:
-                        v = faces[f, i]
-                        sm[v, 0] += x
-                        sm[v, 1] += y
-                        sm[v, 2] += z
-                        _add_m(mm, v, x, y, z, -1.0)
+                        for q in range(6):
+                            slot[k, q] = 0.0
+                if p1 > 0.0:
+                    t11 = p1 * cs * cs + p2 * sn * sn
+                    t22 = p1 * sn * sn + p2 * cs * cs
+                    t12 = (p1 - p2) * cs * sn
+                    for i in range(3):
+                        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
+                        if k >= 0:
+                            slot[k, 0] = x
+                            slot[k, 1] = y
+                            slot[k, 2] = z
+                        else:
+                            v = faces[f, i]
+                            sp[v, 0] += x
+                            sp[v, 1] += y
+                            sp[v, 2] += z
+                            _add_m(mm, v, x, y, z, 1.0)
+                if n2 < 0.0:
+                    t11 = n1 * cs * cs + n2 * sn * sn
+                    t22 = n1 * sn * sn + n2 * cs * cs
+                    t12 = (n1 - n2) * cs * sn
+                    for i in range(3):
+                        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+                        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
+                        if k >= 0:
+                            slot[k, 3] = x
+                            slot[k, 4] = y
+                            slot[k, 5] = z
+                        else:
+                            v = faces[f, i]
+                            sm[v, 0] += x
+                            sm[v, 1] += y
+                            sm[v, 2] += z
+                            _add_m(mm, v, x, y, z, -1.0)
     for v in nb.prange(N):
         for k in range(start[v], start[v] + count[v]):
             sp[v, 0] += slot[k, 0]

@@ -46,6 +46,21 @@ def _rows_of(c, n):
     return [c.srow[c.start[v]:c.start[v] + c.count[v]].tolist() for v in range(n)]
 
 
+def _assert_chunk_order(c, origin):
+    """The runs list every face once: chunk by chunk (``origin // size``), the faces
+    without a shared corner first, then those with one, each in increasing order."""
+    touch = c.touch[: origin.size]
+    seen = []
+    for ch in range(c.n_chunks):
+        runs = range(c.cptr[ch], c.cptr[ch + 1])
+        got = [[f for r in runs if (r >= c.csplit[ch]) == mixed
+                for f in range(c.clo[r], c.chi[r])] for mixed in (False, True)]
+        mine = np.nonzero(origin // c.size == ch)[0]
+        assert got == [mine[~touch[mine]].tolist(), mine[touch[mine]].tolist()]
+        seen += got[0] + got[1]
+    assert sorted(seen) == list(range(origin.size))
+
+
 @settings(max_examples=25, deadline=None)
 @given(cells=st.integers(3, 14), size=st.integers(1, 90), seed=st.integers(0, 9))
 def test_shared_nodes_are_exactly_those_of_several_chunks(cells, size, seed):
@@ -63,6 +78,7 @@ def test_shared_nodes_are_exactly_those_of_several_chunks(cells, size, seed):
         # shared: one slot per corner, in increasing face order; interior: none
         assert rows[v] == (sorted(fs.tolist()) if several else [])
     assert np.array_equal(c.touch[: m.n_faces], c.shared[m.faces].any(axis=1))
+    _assert_chunk_order(c, m.face_origin)
     assert c.bound(m.fixed) == pytest.approx(relax.gershgorin_bound(m.faces, m.W, m.fixed, N),
                                              rel=1e-14)
 
@@ -177,7 +193,9 @@ def test_whole_run_on_chunks_gives_the_same_cracks_on_every_thread_count(monkeyp
         assert _rows_of(c, N) == _rows_of(fresh, N)
         assert np.array_equal(c.rows[:N], fresh.rows[:N])
         assert np.array_equal(c.touch[: m.n_faces], fresh.touch[: m.n_faces])
-        assert np.array_equal(c.cface, fresh.cface)
+        _assert_chunk_order(c, m.face_origin)
+        for name in ("cptr", "clo", "chi", "csplit"):
+            assert np.array_equal(getattr(c, name), getattr(fresh, name))
         res = sim.result()
         record = np.column_stack([res.crack_roots, res.crack_event])
         records.append((record, res.displacement, sim.n_events))
