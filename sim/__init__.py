@@ -17,7 +17,9 @@ orientation moments, tortuosity, junction angles — the claims as numbers),
 :mod:`sim.constraints` (bonded layers, symmetric and held boundaries: projectors of the
 virtual displacement), :mod:`sim.periodic` (the flat-torus domain of tileable materials:
 its mesh, the minimum image, the periodic crack graph), :mod:`sim.active` (local
-relaxation on an active set of nodes, ``SimParams.active_tol``).
+relaxation on an active set of nodes, ``SimParams.active_tol``), :mod:`sim.chebyshev`
+(RKC integration of the relaxation, ``SimParams.integrator``), :mod:`sim.chunks` (fixed
+face chunks: the global kernels on every core, identical on any number).
 """
 
 from . import boundary, periodic, post, primitives
