@@ -125,7 +125,7 @@ def plan(n_steps: int, eps: float = DAMPING) -> list[tuple[float, int]]:
 # ------------------------------------------------------------------ kernels
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_rate,
-             mu, nu, mth, s, M, N, cptr, clo, chi, csplit, n_chunks, shared, start, count, srow,
+             mu, nu, mth, s, M, N, cptr, clo, chi, cmix, n_chunks, shared, start, count, srow,
              slot):
     """One ``s``-stage damped RKC step of the relaxation flow (module notes), in place.
 
@@ -147,12 +147,13 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         ga[n, 2] = 0.0
     Y0 = Y[0]
     for c in nb.prange(n_chunks):
-        for r in range(cptr[c], csplit[c]):
-            for f in range(clo[r], chi[r]):
-                face_forces(faces, W, Y0, f, ga)
-        for r in range(csplit[c], cptr[c + 1]):
-            for f in range(clo[r], chi[r]):
-                face_forces_split(faces, W, Y0, f, ga, shared, start, srow, slot)
+        for r in range(cptr[c], cptr[c + 1]):
+            if cmix[r]:
+                for f in range(clo[r], chi[r]):
+                    face_forces_split(faces, W, Y0, f, ga, shared, start, srow, slot)
+            else:
+                for f in range(clo[r], chi[r]):
+                    face_forces(faces, W, Y0, f, ga)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):
@@ -197,7 +198,7 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
         last = j == s
         for c in nb.prange(n_chunks):
             for r in range(cptr[c], cptr[c + 1]):
-                mixed = r >= csplit[c]  # the run's faces have a corner at a shared node
+                mixed = cmix[r]  # the run's faces have a corner at a shared node
                 for f in range(clo[r], chi[r]):
                     e0, e1, dsum = face_strain_rate(faces, W, ga, f)
                     e2 = 0.5 * dsum

@@ -8,17 +8,21 @@ the rounding depend on the thread count.  Instead the faces are cut into fixed c
 function of the mesh only, never of the thread count), and
 
 * a node whose faces all lie in one chunk (*interior*) is summed in place by that chunk,
-  in the chunk's fixed face order (its faces without a shared corner, then those with
-  one, each in increasing order: the common loop carries no branch);
+  in increasing face order (a chunk's faces are kept as runs of consecutive faces, each
+  run all with or all without a corner at a shared node, so the face loops carry no
+  branch);
 * a node with faces in several chunks (*shared*) gets no scatter: each of its corners
   writes its term into its own slot, and a per-node pass adds the slots in increasing
   face order, starting from 0.
 
 The chunks run in parallel (numba ``prange``), the nodes too; nothing depends on which
 thread runs what, so the results are identical for every thread count (tested), and a
-mesh of one chunk runs the one-thread scatter itself.  A mesh of several chunks sums in
-another order than the plain scatter, so it rounds a little differently from it (to
-1e-15 relative); it is deterministic all the same.
+mesh of one chunk runs the one-thread scatter itself.  Every node adds its terms in the
+plain scatter's order, but a shared node's terms are rounded before they are added,
+where the scatter may fuse the multiply and the add (fastmath's contraction): a mesh of
+several chunks rounds a little differently from the plain scatter (≤ 5e-16 on unit
+stresses).  Compiled without contraction and reassociation the two are
+bit-identical (checked), at 8–10 % of the step's speed; that was not taken.
 
 Faces are numbered spatially (the input's order, or :func:`sim.periodic.spatial_order`),
 and a split's children join their parent's chunk, so a chunk is a band of the surface and
@@ -52,58 +56,42 @@ def chunk_size(n_faces: int) -> int:
 
 @nb.njit(cache=True)
 def _chunk_lists(origin, touch, size, n_chunks):
-    """Faces grouped by chunk (``origin // size``) as runs of consecutive faces:
-    (cptr, clo, chi, csplit) with chunk c's runs ``cptr[c] … cptr[c + 1] − 1``, run r the
-    faces ``clo[r] … chi[r] − 1``; first the runs of faces without a shared corner (up
-    to run ``csplit[c]``), then those with one, each group in increasing face order.
-    Runs, not a face list: the kernels loop over face numbers directly (an index array
-    per face cost 6–8 % of a step), and a chunk's faces are a few long runs (its band)
-    plus the cracks' children, appended at the end."""
+    """Faces grouped by chunk (``origin // size``) as runs of consecutive faces, in
+    increasing face order: (cptr, clo, chi, cmix) with chunk c's runs ``cptr[c] …
+    cptr[c + 1] − 1``, run r the faces ``clo[r] … chi[r] − 1``, all with ``touch`` equal
+    to ``cmix[r]``.  Runs, not a face list: the kernels loop over face numbers directly
+    (an index per face cost 6–8 % of a step), and a chunk's faces are a few long runs
+    (its band) plus the cracks' children, appended at the end."""
     M = origin.shape[0]
     start = np.zeros(n_chunks + 1, np.int64)
-    nt = np.zeros(n_chunks, np.int64)
     for f in range(M):
-        c = origin[f] // size
-        start[c + 1] += 1
-        if touch[f]:
-            nt[c] += 1
+        start[origin[f] // size + 1] += 1
     for c in range(n_chunks):
         start[c + 1] += start[c]
-    plain = start[:n_chunks].copy()
-    mixed = start[1:] - nt
-    gsplit = mixed.copy()
-    order = np.empty(M, np.int64)
+    fill = start[:n_chunks].copy()
+    order = np.empty(M, np.int64)  # faces by chunk, increasing within each
     for f in range(M):
         c = origin[f] // size
-        if touch[f]:
-            order[mixed[c]] = f
-            mixed[c] += 1
-        else:
-            order[plain[c]] = f
-            plain[c] += 1
-    # compress each group (chunk c's plain faces, then its mixed ones) into runs
+        order[fill[c]] = f
+        fill[c] += 1
     cptr = np.zeros(n_chunks + 1, np.int64)
-    csplit = np.zeros(n_chunks, np.int64)
     clo = np.empty(M, np.int64)
     chi = np.empty(M, np.int64)
+    cmix = np.empty(M, np.bool_)
     r = 0
     for c in range(n_chunks):
         cptr[c] = r
-        for g in range(2):
-            if g == 1:
-                csplit[c] = r
-            lo = start[c] if g == 0 else gsplit[c]
-            hi = gsplit[c] if g == 0 else start[c + 1]
-            for j in range(lo, hi):
-                f = order[j]
-                if j > lo and f == chi[r - 1]:
-                    chi[r - 1] = f + 1
-                else:
-                    clo[r] = f
-                    chi[r] = f + 1
-                    r += 1
+        for j in range(start[c], start[c + 1]):
+            f = order[j]
+            if j > start[c] and f == chi[r - 1] and touch[f] == cmix[r - 1]:
+                chi[r - 1] = f + 1
+            else:
+                clo[r] = f
+                chi[r] = f + 1
+                cmix[r] = touch[f]
+                r += 1
     cptr[n_chunks] = r
-    return cptr, clo[:r].copy(), chi[:r].copy(), csplit
+    return cptr, clo[:r].copy(), chi[:r].copy(), cmix[:r].copy()
 
 
 @nb.njit(cache=True)
@@ -170,10 +158,11 @@ class Chunks:
         ``[c·size, (c + 1)·size)`` (``CrackMesh.face_origin``), so a split's children stay
         in their parent's chunk and the chunks stay bands of the surface.
     n_chunks : number of chunks.
-    cptr, clo, chi, csplit : (n_chunks + 1,), (R,), (R,), (n_chunks,) int64 — chunk c's
-        faces as runs: run r (``cptr[c] ≤ r < cptr[c + 1]``) is the faces
-        ``clo[r] … chi[r] − 1``; first the runs of :attr:`touch` false (up to run
-        ``csplit[c]``), which scatter plainly, then the others, in increasing face order.
+    cptr, clo, chi : (n_chunks + 1,), (R,), (R,) int64 — chunk c's faces as runs in
+        increasing face order: run r (``cptr[c] ≤ r < cptr[c + 1]``) is the faces
+        ``clo[r] … chi[r] − 1``.
+    cmix : (R,) bool — the run's faces have a corner at a shared node (:attr:`touch`):
+        they write slots; the others scatter plainly.
     shared : (≥N,) bool — nodes with faces in several chunks.
     start, count : (≥N,) int64 — shared node v's slots are ``start[v] … + count[v] − 1``
         (count 0 for interior nodes).
@@ -208,7 +197,7 @@ class Chunks:
     def _set(self, mesh) -> None:
         origin = mesh.face_origin
         self.n_chunks = int(origin.max()) // self.size + 1 if origin.size else 1
-        self.cptr, self.clo, self.chi, self.csplit = _chunk_lists(
+        self.cptr, self.clo, self.chi, self.cmix = _chunk_lists(
             origin, self.touch[: mesh.n_faces], self.size, self.n_chunks)
         self.revision = mesh.revision
         self._n = mesh.n_vertices
@@ -235,9 +224,9 @@ class Chunks:
 
     @property
     def arrays(self) -> tuple:
-        """``(cptr, clo, chi, csplit, n_chunks, shared, start, count, srow)``: the
+        """``(cptr, clo, chi, cmix, n_chunks, shared, start, count, srow)``: the
         chunked kernels' arguments, in their order."""
-        return (self.cptr, self.clo, self.chi, self.csplit, self.n_chunks, self.shared, self.start,
+        return (self.cptr, self.clo, self.chi, self.cmix, self.n_chunks, self.shared, self.start,
                 self.count, self.srow)
 
     @property
@@ -260,7 +249,7 @@ def single(n_faces: int, n_vertices: int):
     c.cptr = np.array([0, 1], np.int64)
     c.clo = np.array([0], np.int64)
     c.chi = np.array([n_faces], np.int64)
-    c.csplit = np.array([1], np.int64)
+    c.cmix = np.zeros(1, np.bool_)
     c.touch = np.zeros(n_faces, bool)
     c.shared = np.zeros(n_vertices, bool)
     c.start = np.zeros(n_vertices, np.int64)

@@ -176,7 +176,7 @@ def gather_forces(shared, start, count, slot, n, out):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g2, disp,
-                   use_disp, proj, use_proj, anchor, cptr, clo, chi, csplit, n_chunks, shared,
+                   use_disp, proj, use_proj, anchor, cptr, clo, chi, cmix, n_chunks, shared,
                    start, count, srow, slot):
     """The steps of :func:`relax_steps` on fixed face chunks (:mod:`sim.chunks`);
     returns True when the last forces are in ``g2`` rather than ``g``.
@@ -196,12 +196,13 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
         cur[n, 1] = 0.0
         cur[n, 2] = 0.0
     for c in nb.prange(n_chunks):
-        for r in range(cptr[c], csplit[c]):
-            for f in range(clo[r], chi[r]):
-                face_forces(faces, W, stress, f, cur)
-        for r in range(csplit[c], cptr[c + 1]):
-            for f in range(clo[r], chi[r]):
-                face_forces_split(faces, W, stress, f, cur, shared, start, srow, slot)
+        for r in range(cptr[c], cptr[c + 1]):
+            if cmix[r]:
+                for f in range(clo[r], chi[r]):
+                    face_forces_split(faces, W, stress, f, cur, shared, start, srow, slot)
+            else:
+                for f in range(clo[r], chi[r]):
+                    face_forces(faces, W, stress, f, cur)
     for step in range(n_steps):
         last = step == n_steps - 1
         for n in nb.prange(N):
@@ -230,26 +231,22 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
                 nxt[n, 1] = 0.0
                 nxt[n, 2] = 0.0
         for c in nb.prange(n_chunks):
-            # a chunk's faces with every corner at an interior node scatter plainly, then
-            # those with a shared corner (the branch stays out of the common loop)
-            for r in range(cptr[c], csplit[c]):
+            # runs of faces with every corner at an interior node scatter plainly, runs
+            # with a shared corner write slots (the branch stays out of the face loops)
+            for r in range(cptr[c], cptr[c + 1]):
+                mixed = cmix[r]
                 for f in range(clo[r], chi[r]):
                     face_stress_step(faces, W, stress, cur, dt, f)
                     if use_rate:
                         stress[f, 0] += dt * rate[f, 0]
                         stress[f, 1] += dt * rate[f, 1]
                         stress[f, 2] += dt * rate[f, 2]
-                    if not last:
-                        face_forces(faces, W, stress, f, nxt)
-            for r in range(csplit[c], cptr[c + 1]):
-                for f in range(clo[r], chi[r]):
-                    face_stress_step(faces, W, stress, cur, dt, f)
-                    if use_rate:
-                        stress[f, 0] += dt * rate[f, 0]
-                        stress[f, 1] += dt * rate[f, 1]
-                        stress[f, 2] += dt * rate[f, 2]
-                    if not last:
+                    if last:
+                        pass
+                    elif mixed:
                         face_forces_split(faces, W, stress, f, nxt, shared, start, srow, slot)
+                    else:
+                        face_forces(faces, W, stress, f, nxt)
         if not last:
             cur, nxt = nxt, cur
             swapped = not swapped

@@ -168,7 +168,7 @@ def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, residual, zeta,
-                        lam, threshold, cptr, clo, chi, csplit, n_chunks, shared, start,
+                        lam, threshold, cptr, clo, chi, cmix, n_chunks, shared, start,
                         count, srow, slot):
     """:func:`separation_tensors` on fixed face chunks (:mod:`sim.chunks`): the chunks
     scatter their interior nodes' sums in face order, a shared node's corners write
@@ -182,7 +182,7 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
         asum = np.zeros(N)
         for c in nb.prange(n_chunks):
             for r in range(cptr[c], cptr[c + 1]):
-                mixed = r >= csplit[c]
+                mixed = cmix[r]
                 for f in range(clo[r], chi[r]):
                     for i in range(3):
                         k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
@@ -200,7 +200,7 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
                 scale[v] = wsum[v] / asum[v]
     for c in nb.prange(n_chunks):
         for r in range(cptr[c], cptr[c + 1]):
-            mixed = r >= csplit[c]  # the run's faces have a corner at a shared node
+            mixed = cmix[r]  # the run's faces have a corner at a shared node
             for f in range(clo[r], chi[r]):
                 l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
                 a = W[f, 12]

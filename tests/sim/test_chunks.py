@@ -47,17 +47,17 @@ def _rows_of(c, n):
 
 
 def _assert_chunk_order(c, origin):
-    """The runs list every face once: chunk by chunk (``origin // size``), the faces
-    without a shared corner first, then those with one, each in increasing order."""
+    """The runs list every face once: chunk by chunk (``origin // size``), in increasing
+    order, each run's faces all with or all without a corner at a shared node."""
     touch = c.touch[: origin.size]
     seen = []
     for ch in range(c.n_chunks):
         runs = range(c.cptr[ch], c.cptr[ch + 1])
-        got = [[f for r in runs if (r >= c.csplit[ch]) == mixed
-                for f in range(c.clo[r], c.chi[r])] for mixed in (False, True)]
-        mine = np.nonzero(origin // c.size == ch)[0]
-        assert got == [mine[~touch[mine]].tolist(), mine[touch[mine]].tolist()]
-        seen += got[0] + got[1]
+        got = [f for r in runs for f in range(c.clo[r], c.chi[r])]
+        assert got == np.nonzero(origin // c.size == ch)[0].tolist()
+        for r in runs:
+            assert c.clo[r] < c.chi[r] and (touch[c.clo[r]:c.chi[r]] == c.cmix[r]).all()
+        seen += got
     assert sorted(seen) == list(range(origin.size))
 
 
@@ -194,7 +194,7 @@ def test_whole_run_on_chunks_gives_the_same_cracks_on_every_thread_count(monkeyp
         assert np.array_equal(c.rows[:N], fresh.rows[:N])
         assert np.array_equal(c.touch[: m.n_faces], fresh.touch[: m.n_faces])
         _assert_chunk_order(c, m.face_origin)
-        for name in ("cptr", "clo", "chi", "csplit"):
+        for name in ("cptr", "clo", "chi", "cmix"):
             assert np.array_equal(getattr(c, name), getattr(fresh, name))
         res = sim.result()
         record = np.column_stack([res.crack_roots, res.crack_event])
