@@ -49,8 +49,8 @@ import numba as nb
 import numpy as np
 
 from . import chunks as _chunks
-from .relax import (face_forces, face_forces_split, face_strain_rate, gather_forces,
-                    relax_steps)
+from .relax import (chunk_forces, face_forces, face_forces_split, face_strain_rate,
+                    gather_forces, relax_steps)
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
@@ -141,19 +141,8 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
     increasing face order within each chunk; chunks and nodes run in parallel, shared
     nodes summed from their slots in face order (:mod:`sim.chunks`).
     """
-    for n in nb.prange(N):
-        ga[n, 0] = 0.0
-        ga[n, 1] = 0.0
-        ga[n, 2] = 0.0
-    Y0 = Y[0]
-    for c in nb.prange(n_chunks):
-        for r in range(cptr[c], cptr[c + 1]):
-            if cmix[r]:
-                for f in range(clo[r], chi[r]):
-                    face_forces_split(faces, W, Y0, f, ga, shared, start, srow, slot)
-            else:
-                for f in range(clo[r], chi[r]):
-                    face_forces(faces, W, Y0, f, ga)
+    ga[:N] = 0.0
+    chunk_forces(faces, W, Y[0], ga, cptr, clo, chi, cmix, n_chunks, shared, start, srow, slot)
     prev = 0
     prev2 = 0
     for j in range(1, s + 1):

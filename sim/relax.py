@@ -175,6 +175,22 @@ def gather_forces(shared, start, count, slot, n, out):
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
+def chunk_forces(faces, W, stress, out, cptr, clo, chi, cmix, n_chunks, shared, start, srow,
+                 slot):
+    """Eq. 1's scatter on fixed face chunks (:mod:`sim.chunks`): every chunk adds its
+    faces' corner forces into ``out`` (zeroed by the caller) at interior nodes and into
+    their slots at shared ones (:func:`gather_forces` completes those)."""
+    for c in nb.prange(n_chunks):
+        for r in range(cptr[c], cptr[c + 1]):
+            if cmix[r]:
+                for f in range(clo[r], chi[r]):
+                    face_forces_split(faces, W, stress, f, out, shared, start, srow, slot)
+            else:
+                for f in range(clo[r], chi[r]):
+                    face_forces(faces, W, stress, f, out)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
 def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g2, disp,
                    use_disp, proj, use_proj, anchor, cptr, clo, chi, cmix, n_chunks, shared,
                    start, count, srow, slot):
@@ -191,18 +207,9 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
     cur = g
     nxt = g2
     swapped = False
-    for n in nb.prange(N):
-        cur[n, 0] = 0.0
-        cur[n, 1] = 0.0
-        cur[n, 2] = 0.0
-    for c in nb.prange(n_chunks):
-        for r in range(cptr[c], cptr[c + 1]):
-            if cmix[r]:
-                for f in range(clo[r], chi[r]):
-                    face_forces_split(faces, W, stress, f, cur, shared, start, srow, slot)
-            else:
-                for f in range(clo[r], chi[r]):
-                    face_forces(faces, W, stress, f, cur)
+    cur[:N] = 0.0
+    chunk_forces(faces, W, stress, cur, cptr, clo, chi, cmix, n_chunks, shared, start, srow,
+                 slot)
     for step in range(n_steps):
         last = step == n_steps - 1
         for n in nb.prange(N):

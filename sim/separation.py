@@ -166,6 +166,30 @@ def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
     lam[v] = sym3_max_eigenvalue(z) if bound > threshold else bound
 
 
+@nb.njit(cache=True, fastmath=True, inline="always")
+def _scatter_part(faces, W, f, a, e1, e2, cs, sn, acc, mm, sign, mixed, shared, start, srow,
+                  slot, q):
+    """Corner forces of face f's tensile (sign 1) or compressive (−1) part, eigenvalues
+    ``e1, e2`` on the axes (cs, sn), (−sn, cs): into ``acc`` and ``mm`` (Eq. 3's sums) at
+    interior nodes, into slot columns ``q … q + 2`` at shared ones (``mixed`` runs)."""
+    t11 = e1 * cs * cs + e2 * sn * sn
+    t22 = e1 * sn * sn + e2 * cs * cs
+    t12 = (e1 - e2) * cs * sn
+    for i in range(3):
+        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
+        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
+        if k >= 0:
+            slot[k, q] = x
+            slot[k, q + 1] = y
+            slot[k, q + 2] = z
+        else:
+            v = faces[f, i]
+            acc[v, 0] += x
+            acc[v, 1] += y
+            acc[v, 2] += z
+            _add_m(mm, v, x, y, z, sign)
+
+
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, residual, zeta,
                         lam, threshold, cptr, clo, chi, cmix, n_chunks, shared, start,
@@ -214,39 +238,11 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
                         for q in range(6):
                             slot[k, q] = 0.0
                 if p1 > 0.0:
-                    t11 = p1 * cs * cs + p2 * sn * sn
-                    t22 = p1 * sn * sn + p2 * cs * cs
-                    t12 = (p1 - p2) * cs * sn
-                    for i in range(3):
-                        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-                        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-                        if k >= 0:
-                            slot[k, 0] = x
-                            slot[k, 1] = y
-                            slot[k, 2] = z
-                        else:
-                            v = faces[f, i]
-                            sp[v, 0] += x
-                            sp[v, 1] += y
-                            sp[v, 2] += z
-                            _add_m(mm, v, x, y, z, 1.0)
+                    _scatter_part(faces, W, f, a, p1, p2, cs, sn, sp, mm, 1.0, mixed, shared,
+                                  start, srow, slot, 0)
                 if n2 < 0.0:
-                    t11 = n1 * cs * cs + n2 * sn * sn
-                    t22 = n1 * sn * sn + n2 * cs * cs
-                    t12 = (n1 - n2) * cs * sn
-                    for i in range(3):
-                        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-                        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-                        if k >= 0:
-                            slot[k, 3] = x
-                            slot[k, 4] = y
-                            slot[k, 5] = z
-                        else:
-                            v = faces[f, i]
-                            sm[v, 0] += x
-                            sm[v, 1] += y
-                            sm[v, 2] += z
-                            _add_m(mm, v, x, y, z, -1.0)
+                    _scatter_part(faces, W, f, a, n1, n2, cs, sn, sm, mm, -1.0, mixed, shared,
+                                  start, srow, slot, 3)
     for v in nb.prange(N):
         for k in range(start[v], start[v] + count[v]):
             sp[v, 0] += slot[k, 0]
