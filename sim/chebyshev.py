@@ -49,8 +49,8 @@ import numba as nb
 import numpy as np
 
 from . import chunks as _chunks
-from .relax import (chunk_forces, face_forces, face_forces_split, face_strain_rate,
-                    gather_forces, relax_steps)
+from .relax import (chunk_forces, face_strain_rate, gather_forces, relax_steps,
+                    scatter_forces)
 
 DAMPING = 8.0  #: ε of the damped RKC polynomial: element-scale modes decay ×0.04 per step
 EULER_MAX = 3  #: intervals of at most this many Euler steps are integrated by Euler
@@ -198,12 +198,8 @@ def rkc_step(faces, W, Y, U, ga, gb, zeroed, proj, use_proj, anchor, rate, use_r
                     yo[f, 0] = m_ * y1[f, 0] + n_ * y2[f, 0] + h_ * e0
                     yo[f, 1] = m_ * y1[f, 1] + n_ * y2[f, 1] + h_ * e1
                     yo[f, 2] = m_ * y1[f, 2] + n_ * y2[f, 2] + h_ * e2
-                    if last:
-                        pass
-                    elif mixed:
-                        face_forces_split(faces, W, yo, f, gb, shared, start, srow, slot)
-                    else:
-                        face_forces(faces, W, yo, f, gb)
+                    if not last:
+                        scatter_forces(faces, W, yo, f, gb, mixed, shared, start, srow, slot)
         ga, gb = gb, ga
         prev2 = prev
         prev = out

@@ -45,7 +45,7 @@ from .relax import stiffness_terms
 from .separation import incident_csr
 
 CHUNK_FACES = 16384  #: faces per chunk at least: a mesh under 2 × this is one chunk
-MAX_CHUNKS = 64  #: chunks at most at the first build (enough for 64 threads)
+MAX_CHUNKS = 64  #: chunks at most (enough for 64 threads; split children join their parent's)
 
 
 def chunk_size(n_faces: int) -> int:
@@ -98,8 +98,8 @@ def _chunk_lists(origin, touch, size, n_chunks):
 def _rows(faces, W, origin, size, verts, ptr, inc, shared, start, count, srow, n_pool, bound):
     """Rewrite the rows of ``verts[k]`` from their faces ``inc[ptr[k]:ptr[k + 1]]`` (any
     order): shared flag, slot row (appended at ``n_pool``) and Gershgorin row.  Returns
-    the new pool size, or −1 if the pool is too small (nothing is left half-written
-    that matters: the caller rebuilds)."""
+    the new pool size, or −1, before writing anything, if the pool is too small (the
+    caller rebuilds)."""
     need = n_pool
     for k in range(verts.shape[0]):
         need += ptr[k + 1] - ptr[k]
@@ -226,8 +226,8 @@ class Chunks:
     def arrays(self) -> tuple:
         """``(cptr, clo, chi, cmix, n_chunks, shared, start, count, srow)``: the
         chunked kernels' arguments, in their order."""
-        return (self.cptr, self.clo, self.chi, self.cmix, self.n_chunks, self.shared, self.start,
-                self.count, self.srow)
+        return (self.cptr, self.clo, self.chi, self.cmix, self.n_chunks, self.shared,
+                self.start, self.count, self.srow)
 
     @property
     def shared_fraction(self) -> float:

@@ -174,6 +174,16 @@ def gather_forces(shared, start, count, slot, n, out):
         out[n, 2] = z
 
 
+@nb.njit(cache=True, fastmath=True, inline="always")
+def scatter_forces(faces, W, stress, f, out, mixed, shared, start, srow, slot):
+    """Face f's corner forces (Eq. 1) on fixed chunks: :func:`face_forces_split` for a
+    face of a ``mixed`` run (a corner at a shared node), else :func:`face_forces`."""
+    if mixed:
+        face_forces_split(faces, W, stress, f, out, shared, start, srow, slot)
+    else:
+        face_forces(faces, W, stress, f, out)
+
+
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def chunk_forces(faces, W, stress, out, cptr, clo, chi, cmix, n_chunks, shared, start, srow,
                  slot):
@@ -182,12 +192,9 @@ def chunk_forces(faces, W, stress, out, cptr, clo, chi, cmix, n_chunks, shared, 
     their slots at shared ones (:func:`gather_forces` completes those)."""
     for c in nb.prange(n_chunks):
         for r in range(cptr[c], cptr[c + 1]):
-            if cmix[r]:
-                for f in range(clo[r], chi[r]):
-                    face_forces_split(faces, W, stress, f, out, shared, start, srow, slot)
-            else:
-                for f in range(clo[r], chi[r]):
-                    face_forces(faces, W, stress, f, out)
+            mixed = cmix[r]
+            for f in range(clo[r], chi[r]):
+                scatter_forces(faces, W, stress, f, out, mixed, shared, start, srow, slot)
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
@@ -248,12 +255,9 @@ def _relax_chunked(faces, W, stress, fixed, N, dt, n_steps, rate, use_rate, g, g
                         stress[f, 0] += dt * rate[f, 0]
                         stress[f, 1] += dt * rate[f, 1]
                         stress[f, 2] += dt * rate[f, 2]
-                    if last:
-                        pass
-                    elif mixed:
-                        face_forces_split(faces, W, stress, f, nxt, shared, start, srow, slot)
-                    else:
-                        face_forces(faces, W, stress, f, nxt)
+                    if not last:
+                        scatter_forces(faces, W, stress, f, nxt, mixed, shared, start, srow,
+                                       slot)
         if not last:
             cur, nxt = nxt, cur
             swapped = not swapped
