@@ -77,7 +77,13 @@ OPEN_BOUNDARIES = ("free", "symmetric")
 ACTIVE_TOL: float | None = None
 FIXED_HOLDS = ("all", "along")
 STALL_TAUS = 4.0  #: a rate-driven pass stops after raising the stress this many τ without an event
-INTEGRATORS = ("euler", "chebyshev")
+INTEGRATORS = ("auto", "euler", "chebyshev")
+#: ``integrator = "auto"`` integrates a pass by Chebyshev steps from this many faces on
+#: (the size from which the face chunks of :mod:`sim.chunks` split the mesh), by Euler
+#: below it — every preset's default tier, bit for bit as before.  Why: at 300k triangles
+#: RKC takes ~0.6× the time of the Euler loop and lands closer to the flow both integrate
+#: than the Euler loop itself (docs/simulation.md, "Chebyshev integration").
+AUTO_CHEBYSHEV_FACES = 2 * _chunks.CHUNK_FACES
 
 
 @dataclass(frozen=True)
@@ -128,11 +134,13 @@ class SimParams:
         otherwise; the same crack record); None (the default) runs the global kernels
         themselves.  Passes with a stress rate or a ``bond_length`` always run globally.
     integrator : how the global relaxation integrates each interval: ``"euler"`` (the
-        paper: forward-Euler steps of Δt, :func:`sim.relax.relax_steps`) or
+        paper: forward-Euler steps of Δt, :func:`sim.relax.relax_steps`),
         ``"chebyshev"`` (damped Runge–Kutta–Chebyshev steps over the same interval,
         :mod:`sim.chebyshev`: about √n force evaluations for n Euler steps; a departure
-        in how the flow is integrated, not in the flow).  The local mode (``active_tol``)
-        always steps by Euler.
+        in how the flow is integrated, not in the flow) or ``"auto"`` (the default:
+        Chebyshev for a pass whose mesh has at least :data:`AUTO_CHEBYSHEV_FACES` faces
+        at its start, Euler below).  The local mode (``active_tol``) always steps by
+        Euler.
     damping : ε of the Chebyshev steps (larger damps the element-scale stress modes
         more per step and costs more evaluations).
     """
@@ -158,7 +166,7 @@ class SimParams:
     fixed_hold: str = "all"
     bond_length: float | None = None
     active_tol: float | None = ACTIVE_TOL
-    integrator: str = "euler"
+    integrator: str = "auto"
     damping: float = DAMPING
 
     def __post_init__(self):
@@ -399,7 +407,7 @@ class Simulation:
         if params.active_tol is not None and not with_rate and not self._anchor:
             self._local = LocalRelaxation(m, params.active_tol, _stress_scale(m, params))
             self._sep_threshold = -math.inf
-        elif params.integrator == "chebyshev":
+        elif resolve_integrator(params.integrator, m.n_faces) == "chebyshev":
             self._cheb = ChebyshevRelaxation(m, params.damping)
         self._bound0 = self._bound()
         t_event = params.relax_time_per_event * ratio
@@ -496,6 +504,14 @@ class Simulation:
     def result(self) -> SimResult:
         return self.mesh.result(n_events=self.n_events, n_relax_steps=self.n_steps,
                                 sim_time=self.time, stop_reason=self.stop_reason)
+
+
+def resolve_integrator(integrator: str, n_faces: int) -> str:
+    """``"euler"`` or ``"chebyshev"``: what ``SimParams.integrator`` means for a pass on a
+    mesh of ``n_faces`` faces (``"auto"``: :data:`AUTO_CHEBYSHEV_FACES`)."""
+    if integrator != "auto":
+        return integrator
+    return "chebyshev" if n_faces >= AUTO_CHEBYSHEV_FACES else "euler"
 
 
 def _stress_scale(m: CrackMesh, params: SimParams) -> float:

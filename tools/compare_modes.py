@@ -46,7 +46,7 @@ def network_stats(res, edge_length: float) -> dict[str, float]:
 
 
 def mode_name(spec: str) -> str:
-    return spec.replace("=", "").replace(",", "_").replace(".", "p").replace("-", "m") or "euler"
+    return spec.replace("=", "").replace(",", "_").replace(".", "p").replace("-", "m") or "default"
 
 
 def run(cells: int, mode: dict, seed: int) -> dict[str, float]:
@@ -85,8 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     a = ap.parse_args(argv)
-    specs = [""] + a.mode
-    modes = {mode_name(s): parse_mode(s) for s in specs}
+    # the reference is named, not the default: SimParams' integrator is "auto"
+    modes = {"euler": parse_mode("integrator=euler"), **{mode_name(s): parse_mode(s) for s in a.mode}}
     cells = [12] if a.quick else a.cells
     seeds = a.seeds[:1] if a.quick else a.seeds
     for mode in modes.values():  # JIT warm-up

@@ -174,3 +174,25 @@ def test_integrator_validated():
         SimParams(integrator="rk4")
     with pytest.raises(ValueError, match="damping"):
         SimParams(damping=0.0)
+
+
+def test_auto_integrator_is_euler_below_the_threshold_and_rkc_from_it(monkeypatch):
+    """``integrator = "auto"`` (the default) runs the Euler loop itself on meshes under
+    ``AUTO_CHEBYSHEV_FACES`` (every preset's default tier: the same crack record bit for
+    bit) and the RKC loop from that size on (the same record as ``"chebyshev"``)."""
+    import importlib
+    simulate = importlib.import_module("sim.simulate")  # (the package exports the function)
+    assert SimParams().integrator == "auto"
+    assert simulate.resolve_integrator("auto", simulate.AUTO_CHEBYSHEV_FACES - 1) == "euler"
+    assert simulate.resolve_integrator("auto", simulate.AUTO_CHEBYSHEV_FACES) == "chebyshev"
+    assert simulate.resolve_integrator("euler", 10**9) == "euler"
+    cells = 50  # 5,000 faces: some rounds long enough for RKC steps
+    small = {k: _run(k, 5, cells)[0] for k in ("auto", "euler")}
+    assert small["auto"].n_evaluations == small["auto"].n_steps
+    np.testing.assert_array_equal(small["auto"].result().crack_roots,
+                                  small["euler"].result().crack_roots)
+    monkeypatch.setattr(simulate, "AUTO_CHEBYSHEV_FACES", 4000)
+    big = {k: _run(k, 5, cells) for k in ("auto", "chebyshev")}
+    assert big["auto"][0].n_evaluations < big["auto"][0].n_steps
+    np.testing.assert_array_equal(big["auto"][1].crack_roots, big["chebyshev"][1].crack_roots)
+    np.testing.assert_array_equal(big["auto"][1].stress, big["chebyshev"][1].stress)
