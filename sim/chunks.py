@@ -55,22 +55,40 @@ def chunk_size(n_faces: int) -> int:
 
 
 @nb.njit(cache=True)
-def _chunk_lists(origin, touch, size, n_chunks):
+def _add_face(f, t, c, r, chi, clo, cmix, cptr):
+    """Append face f (touch flag t) to chunk c's runs, of which r are written."""
+    if r > cptr[c] and f == chi[r - 1] and t == cmix[r - 1]:
+        chi[r - 1] = f + 1
+        return r
+    clo[r] = f
+    chi[r] = f + 1
+    cmix[r] = t
+    return r + 1
+
+
+@nb.njit(cache=True)
+def _chunk_lists(origin, touch, size, n_chunks, n_base):
     """Faces grouped by chunk (``origin // size``) as runs of consecutive faces, in
     increasing face order: (cptr, clo, chi, cmix) with chunk c's runs ``cptr[c] …
     cptr[c + 1] − 1``, run r the faces ``clo[r] … chi[r] − 1``, all with ``touch`` equal
     to ``cmix[r]``.  Runs, not a face list: the kernels loop over face numbers directly
     (an index per face cost 6–8 % of a step), and a chunk's faces are a few long runs
-    (its band) plus the cracks' children, appended at the end."""
+    (its band) plus the cracks' children, appended at the end.
+
+    The first ``n_base`` faces are the input's (``origin[f] = f``: splits append their
+    children), so chunk c's are the range ``[c·size, (c + 1)·size)``; only the faces
+    after them are bucketed by origin (a round rebuilds the lists: this keeps it to a
+    pass over the touch flags and the children)."""
     M = origin.shape[0]
-    start = np.zeros(n_chunks + 1, np.int64)
-    for f in range(M):
-        start[origin[f] // size + 1] += 1
+    nb_ = min(n_base, M)
+    cnt = np.zeros(n_chunks + 1, np.int64)
+    for f in range(nb_, M):
+        cnt[origin[f] // size + 1] += 1
     for c in range(n_chunks):
-        start[c + 1] += start[c]
-    fill = start[:n_chunks].copy()
-    order = np.empty(M, np.int64)  # faces by chunk, increasing within each
-    for f in range(M):
+        cnt[c + 1] += cnt[c]
+    fill = cnt[:n_chunks].copy()
+    order = np.empty(M - nb_, np.int64)  # children by chunk, increasing within each
+    for f in range(nb_, M):
         c = origin[f] // size
         order[fill[c]] = f
         fill[c] += 1
@@ -81,15 +99,11 @@ def _chunk_lists(origin, touch, size, n_chunks):
     r = 0
     for c in range(n_chunks):
         cptr[c] = r
-        for j in range(start[c], start[c + 1]):
+        for f in range(min(c * size, nb_), min((c + 1) * size, nb_)):
+            r = _add_face(f, touch[f], c, r, chi, clo, cmix, cptr)
+        for j in range(cnt[c], cnt[c + 1]):
             f = order[j]
-            if j > start[c] and f == chi[r - 1] and touch[f] == cmix[r - 1]:
-                chi[r - 1] = f + 1
-            else:
-                clo[r] = f
-                chi[r] = f + 1
-                cmix[r] = touch[f]
-                r += 1
+            r = _add_face(f, touch[f], c, r, chi, clo, cmix, cptr)
     cptr[n_chunks] = r
     return cptr, clo[:r].copy(), chi[:r].copy(), cmix[:r].copy()
 
@@ -198,7 +212,8 @@ class Chunks:
         origin = mesh.face_origin
         self.n_chunks = int(origin.max()) // self.size + 1 if origin.size else 1
         self.cptr, self.clo, self.chi, self.cmix = _chunk_lists(
-            origin, self.touch[: mesh.n_faces], self.size, self.n_chunks)
+            origin, self.touch[: mesh.n_faces], self.size, self.n_chunks,
+            mesh.n_input_faces)
         self.revision = mesh.revision
         self._n = mesh.n_vertices
 
