@@ -167,27 +167,84 @@ def _zeta_and_eig(sp, sm, mm, kappa, scale, residual, zeta, lam, threshold, v):
 
 
 @nb.njit(cache=True, fastmath=True, inline="always")
-def _scatter_part(faces, W, f, a, e1, e2, cs, sn, acc, mm, sign, mixed, shared, start, srow,
+def split_stress(s11, s22, s12):
+    """σ = σ⁺ + σ⁻ (packed, element frame) and which parts are nonzero (bit 1: σ⁺,
+    bit 2: σ⁻).
+
+    A definite stress is its own part (``det σ ≥ 0``: σ⁺ = σ if ``tr σ > 0``, σ⁻ = σ if
+    ``tr σ < 0``), with no eigen-decomposition: under shrinkage nearly every element is.
+    An indefinite one (eigenvalues ``l₁ > 0 > l₂``) is split by the half-angle form of
+    its eigenvectors, ``e₁e₁ᵀ = ½(I + Q)``, ``Q = [[h, c], [c, −h]]/r`` (``h = ½(σ11 −
+    σ22)``, ``c = σ12``, ``r = √(h² + c²)``): one square root and one division, where the
+    normalised eigenvector costs two of each.  (Used by the chunked kernel; the one-chunk
+    :func:`separation_tensors` keeps its eigenvectors, bit for bit as before.)"""
+    tr = s11 + s22
+    if s11 * s22 - s12 * s12 >= 0.0:
+        if tr > 0.0:
+            return s11, s22, s12, 0.0, 0.0, 0.0, 1
+        if tr < 0.0:
+            return 0.0, 0.0, 0.0, s11, s22, s12, 2
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
+    h = 0.5 * (s11 - s22)
+    r = np.sqrt(h * h + s12 * s12)
+    ir = 1.0 / r
+    l1 = 0.5 * tr + r
+    l2 = 0.5 * tr - r
+    ch = h * ir
+    sh = s12 * ir
+    return (0.5 * l1 * (1.0 + ch), 0.5 * l1 * (1.0 - ch), 0.5 * l1 * sh,
+            0.5 * l2 * (1.0 - ch), 0.5 * l2 * (1.0 + ch), -0.5 * l2 * sh, 3)
+
+
+@nb.njit(cache=True, fastmath=True, inline="always")
+def _corner_sums(faces, f, i, x, y, z, c, acc, mm, mixed, shared, start, srow, slot, q):
+    """Corner i's force (x, y, z) into its slot columns ``q … q + 2`` at a shared node,
+    else into ``acc`` and, times ``c = ±1/|f|``, its outer product into ``mm``."""
+    k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
+    if k >= 0:
+        slot[k, q] = x
+        slot[k, q + 1] = y
+        slot[k, q + 2] = z
+        return
+    v = faces[f, i]
+    acc[v, 0] += x
+    acc[v, 1] += y
+    acc[v, 2] += z
+    mm[v, 0] += x * x * c
+    mm[v, 1] += y * y * c
+    mm[v, 2] += z * z * c
+    mm[v, 3] += x * y * c
+    mm[v, 4] += y * z * c
+    mm[v, 5] += x * z * c
+
+
+@nb.njit(cache=True, fastmath=True, inline="always")
+def _scatter_part(faces, W, f, a, t11, t22, t12, acc, mm, sign, mixed, shared, start, srow,
                   slot, q):
-    """Corner forces of face f's tensile (sign 1) or compressive (−1) part, eigenvalues
-    ``e1, e2`` on the axes (cs, sn), (−sn, cs): into ``acc`` and ``mm`` (Eq. 3's sums) at
-    interior nodes, into slot columns ``q … q + 2`` at shared ones (``mixed`` runs)."""
-    t11 = e1 * cs * cs + e2 * sn * sn
-    t22 = e1 * sn * sn + e2 * cs * cs
-    t12 = (e1 - e2) * cs * sn
-    for i in range(3):
-        x, y, z = _corner_force(W, f, a, i, t11, t22, t12)
-        k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-        if k >= 0:
-            slot[k, q] = x
-            slot[k, q + 1] = y
-            slot[k, q + 2] = z
-        else:
-            v = faces[f, i]
-            acc[v, 0] += x
-            acc[v, 1] += y
-            acc[v, 2] += z
-            _add_m(mm, v, x, y, z, sign)
+    """Corner forces of face f's tensile (sign 1) or compressive (−1) part ``t`` (Eq. 1):
+    into ``acc`` and ``mm`` (Eq. 3's sums, ``m(f) = f fᵀ/|f|``) at interior nodes, into
+    slot columns ``q … q + 2`` at shared ones (``mixed`` runs).  The three ``1/|f|`` take
+    one division (``1/|f₀| = |f₁||f₂| / (|f₀||f₁||f₂|)``; per corner where the product
+    leaves the safe range)."""
+    x0, y0, z0 = _corner_force(W, f, a, 0, t11, t22, t12)
+    x1, y1, z1 = _corner_force(W, f, a, 1, t11, t22, t12)
+    x2, y2, z2 = _corner_force(W, f, a, 2, t11, t22, t12)
+    n0 = np.sqrt(x0 * x0 + y0 * y0 + z0 * z0)
+    n1 = np.sqrt(x1 * x1 + y1 * y1 + z1 * z1)
+    n2 = np.sqrt(x2 * x2 + y2 * y2 + z2 * z2)
+    p = n0 * n1 * n2
+    if 1e-290 < p < 1e290:
+        ip = sign / p
+        c0 = n1 * n2 * ip
+        c1 = n0 * n2 * ip
+        c2 = n0 * n1 * ip
+    else:
+        c0 = sign / n0 if n0 > 0.0 else 0.0
+        c1 = sign / n1 if n1 > 0.0 else 0.0
+        c2 = sign / n2 if n2 > 0.0 else 0.0
+    _corner_sums(faces, f, 0, x0, y0, z0, c0, acc, mm, mixed, shared, start, srow, slot, q)
+    _corner_sums(faces, f, 1, x1, y1, z1, c1, acc, mm, mixed, shared, start, srow, slot, q)
+    _corner_sums(faces, f, 2, x2, y2, z2, c2, acc, mm, mixed, shared, start, srow, slot, q)
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
@@ -226,22 +283,20 @@ def _separation_chunked(faces, W, stress, N, kappa, face_scale, use_scale, resid
         for r in range(cptr[c], cptr[c + 1]):
             mixed = cmix[r]  # the run's faces have a corner at a shared node
             for f in range(clo[r], chi[r]):
-                l1, l2, cs, sn = _sym2_eig(stress[f, 0], stress[f, 1], stress[f, 2])
+                p11, p22, p12, n11, n22, n12, parts = split_stress(
+                    stress[f, 0], stress[f, 1], stress[f, 2])
                 a = W[f, 12]
-                p1 = max(l1, 0.0)
-                p2 = max(l2, 0.0)
-                n1 = min(l1, 0.0)
-                n2 = min(l2, 0.0)
-                for i in range(3):
-                    k = slot_index(shared, start, srow, faces[f, i], f) if mixed else -1
-                    if k >= 0:
-                        for q in range(6):
-                            slot[k, q] = 0.0
-                if p1 > 0.0:
-                    _scatter_part(faces, W, f, a, p1, p2, cs, sn, sp, mm, 1.0, mixed, shared,
+                if mixed:
+                    for i in range(3):
+                        k = slot_index(shared, start, srow, faces[f, i], f)
+                        if k >= 0:
+                            for q in range(6):
+                                slot[k, q] = 0.0
+                if parts & 1:
+                    _scatter_part(faces, W, f, a, p11, p22, p12, sp, mm, 1.0, mixed, shared,
                                   start, srow, slot, 0)
-                if n2 < 0.0:
-                    _scatter_part(faces, W, f, a, n1, n2, cs, sn, sm, mm, -1.0, mixed, shared,
+                if parts & 2:
+                    _scatter_part(faces, W, f, a, n11, n22, n12, sm, mm, -1.0, mixed, shared,
                                   start, srow, slot, 3)
     for v in nb.prange(N):
         for k in range(start[v], start[v] + count[v]):
