@@ -510,3 +510,20 @@ def test_unpack_and_pack_order():
     assert_allclose(_pack3(unpack_sym3(z)), z)
     n = np.array([2.0, 3.0, 6.0]) / 7.0
     assert_allclose(unpack_sym3(pack_outer(n, 2.5)), 2.5 * np.outer(n, n), atol=1e-15)
+
+
+@given(st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10))
+@settings(max_examples=200, deadline=None)
+def test_split_stress_is_the_eigen_split(a, b, c):
+    """The chunked kernel's σ = σ⁺ + σ⁻ (no eigen-decomposition for definite stresses,
+    half-angle form otherwise) equals the split by numpy's eigenvectors: σ⁺ keeps the
+    positive eigenvalues, σ⁻ the negative ones, and the flags name the nonzero parts."""
+    p11, p22, p12, n11, n22, n12, parts = separation.split_stress(a, b, c)
+    lam, vec = np.linalg.eigh(np.array([[a, c], [c, b]]))
+    plus = (vec * np.maximum(lam, 0.0)) @ vec.T
+    minus = (vec * np.minimum(lam, 0.0)) @ vec.T
+    tol = 1e-12 * max(1.0, abs(a), abs(b), abs(c))
+    assert_allclose([[p11, p12], [p12, p22]], plus, rtol=0, atol=tol)
+    assert_allclose([[n11, n12], [n12, n22]], minus, rtol=0, atol=tol)
+    assert bool(parts & 1) == (lam.max() > tol) or abs(lam.max()) <= tol
+    assert bool(parts & 2) == (lam.min() < -tol) or abs(lam.min()) <= tol
