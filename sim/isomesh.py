@@ -49,6 +49,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .chunks import CHUNK_FACES
+
 EDGE_MARGIN = 0.55  #: interior points keep this × h from the face's edges (then Delaunay
 #: joins them to the edge points at about the target length)
 TILE_POINTS = 4096  #: points of the periodic blue-noise tile
@@ -57,6 +59,11 @@ TILE_ITERATIONS = 12  #: repulsion steps: enough for good angles (1st percentile
 TILE_BUCKETS = 32  #: bucket grid over the tile (window queries)
 AREA_TOL = 1e-12  #: Delaunay triangles below this × h² are the hull's collinear slivers
 MAX_FACES = 5_000_000  #: refuse meshes larger than this (target_edge too small?)
+ROW_BAND = 4.0  #: within an L face, points and triangles are numbered along rows this × h
+#: high, by x within a row (the blue-noise tile and qhull list them in random order) …
+ROW_ORDER_FACES = 2 * CHUNK_FACES  #: … on meshes of about this many faces or more: the
+#: size from which the simulation runs on face chunks (smaller meshes, every preset's
+#: default tier, keep the numbering their crack patterns were tuned and tested on)
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +229,14 @@ def isotropic_mesh(L_positions, L_faces, target_edge: float, *, corner_xy=None,
 
     # -- interior points from the blue-noise tile, per face
     q_face, q_xy = _interior_points(xy, h, density, seed)
+    # Large meshes are numbered along rows, not in the tile's random order: a triangle's
+    # corners then lie close in memory, and the simulation's face chunks (sim.chunks) are
+    # bands sharing few nodes — on a two-triangle square at 304k triangles 4.3 % of the
+    # nodes instead of 73 %, and the mud run 2.8× faster on two cores.
+    by_rows = estimate >= ROW_ORDER_FACES
+    if by_rows:
+        o = np.lexsort((q_xy[:, 0], np.floor(q_xy[:, 1] / (ROW_BAND * h)), q_face))
+        q_face, q_xy = q_face[o], q_xy[o]
     T = np.stack([xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]], axis=2)  # (M, 2, 2)
     st = np.einsum("kij,kj->ki", np.linalg.inv(T)[q_face], q_xy - xy[q_face, 0])
     q_bary = np.column_stack([1.0 - st.sum(axis=1), st])
@@ -235,7 +250,7 @@ def isotropic_mesh(L_positions, L_faces, target_edge: float, *, corner_xy=None,
     p_ids = np.concatenate([b_ids, q_ids])[order]
     p_bary = np.concatenate([b_bary, q_bary])[order]
     ptr = np.concatenate([[0], np.cumsum(nb + nq)])
-    tri = _triangulate_all(p_bary, pf, ptr, nb, xy, h)
+    tri = _triangulate_all(p_bary, pf, ptr, nb, xy, h, by_rows)
     faces = p_ids[tri]
     corner_bary = p_bary[tri]
     face_param = pf[tri[:, 0]]
@@ -305,8 +320,9 @@ def _interior_points(xy: np.ndarray, h: float, density: float, seed: int
 
 
 def _triangulate_all(bary: np.ndarray, pf: np.ndarray, ptr: np.ndarray, nb: np.ndarray,
-                     xy: np.ndarray, h: float) -> np.ndarray:
-    """Delaunay triangles of every face's points, as (k, 3) indices into the point rows.
+                     xy: np.ndarray, h: float, by_rows: bool = False) -> np.ndarray:
+    """Delaunay triangles of every face's points, as (k, 3) indices into the point rows,
+    by face (and with ``by_rows``, along rows of ``ROW_BAND · h`` within a face).
 
     Rows ``ptr[f]:ptr[f + 1]`` are face f's points, its boundary polygon first (``nb[f]``
     points, in order).  All faces are triangulated by one Delaunay call, each face's
@@ -340,7 +356,10 @@ def _triangulate_all(bary: np.ndarray, pf: np.ndarray, ptr: np.ndarray, nb: np.n
         if _nonconforming(tri, pf, ptr, nb, M).size:
             raise RuntimeError("isotropic_mesh: a face's triangulation does not conform to "
                                "its edges (numerical degeneracy)")  # pragma: no cover
-    return tri[np.argsort(pf[tri[:, 0]], kind="stable")]
+    if not by_rows:
+        return tri[np.argsort(pf[tri[:, 0]], kind="stable")]
+    c = loc[tri].mean(axis=1)  # by face, then along rows (see ROW_BAND)
+    return tri[np.lexsort((c[:, 0], np.floor(c[:, 1] / (ROW_BAND * h)), pf[tri[:, 0]]))]
 
 
 def _oriented(tri: np.ndarray, loc: np.ndarray, h: float) -> np.ndarray:

@@ -134,3 +134,21 @@ def test_random_surfaces_keep_every_invariant(seed, h):
     P[:, 2] = 0.2 * rng.standard_normal(P.shape[0])
     S = isotropic_mesh(P, F, h, seed=seed)
     check_invariants(P, F, S)
+
+
+def test_large_meshes_are_numbered_along_rows_for_the_face_chunks():
+    """From ROW_ORDER_FACES on, each L face's triangles are numbered along rows of
+    ROW_BAND·h (not in qhull's order), so the simulation's face chunks are bands that
+    share few nodes; smaller meshes keep their numbering (every preset's default tier)."""
+    from sim import chunks
+    from sim.isomesh import ROW_BAND, ROW_ORDER_FACES
+    quad = (np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    h = math.sqrt(4.0 / (math.sqrt(3.0) * 1.2 * ROW_ORDER_FACES))
+    S = isotropic_mesh(*quad, h)
+    assert S.faces.shape[0] >= ROW_ORDER_FACES
+    assert np.all(np.diff(S.face_param) >= 0)  # grouped by L face
+    span = lambda m: np.median(np.ptp(m.faces, axis=1)) / m.positions.shape[0]  # noqa: E731
+    assert span(S) < 1e-3  # a triangle's corners are close in memory
+    shared = chunks.Chunks(CrackMesh(S.positions, S.faces)).shared_fraction
+    assert shared < 0.05  # (random order within each face: most nodes are shared)
+    assert span(isotropic_mesh(*quad, 4 * h)) > 1e-2  # small meshes: the tile's order
