@@ -37,6 +37,11 @@ CPU time: on a shared machine it is disturbed less than the wall time) for T = 1
 unsuffixed figure is the better of the two), with the default ``SimParams`` or the
 overrides of ``--mode`` (``--mode integrator=chebyshev``; ``--tol T`` for
 ``active_tol=T``); ``mud_<T>_evaluations`` counts the relaxation's force evaluations.
+``mud_iso_<T>_…`` (two threads) is the same run on the kind of mesh the baker simulates
+on: the isotropic mesh (:func:`sim.isomesh.isotropic_mesh`) of the same triangle count
+over a two-triangle square — the jittered grid's rare slivers set its stable step, which
+shrinks as the grid grows (λ_max of the stiffness 12.8 at 19,602 triangles, 20.7 at
+304,200), the isotropic mesh's does not (7.9 at both).
 """
 
 from __future__ import annotations
@@ -246,8 +251,18 @@ def parse_mode(spec: str) -> dict:
     return out
 
 
-def scale_run(cells: int, threads: int, mode: str) -> dict:
-    """One issue-13 run in this process (called in a subprocess by :func:`scaling`)."""
+def _iso_square(triangles: int):
+    """The isotropic mesh of about ``triangles`` triangles over a two-triangle unit square."""
+    from sim.isomesh import isotropic_mesh
+    quad = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0.0]])
+    S = isotropic_mesh(quad, np.array([[0, 1, 2], [0, 2, 3]]),
+                       np.sqrt(4.0 / (np.sqrt(3.0) * triangles)))
+    return S.positions, S.faces
+
+
+def scale_run(cells: int, threads: int, mode: str, iso: bool = False) -> dict:
+    """One issue-13 run in this process (called in a subprocess by :func:`scaling`); with
+    ``iso`` on the isotropic square of the same triangle count."""
     import resource
 
     import numba
@@ -256,7 +271,7 @@ def scale_run(cells: int, threads: int, mode: str) -> dict:
     params = SimParams(alpha=0.85, toughness=0.95, **parse_mode(mode))
     field = [UniformShrinkage(1.0, jitter=0.05)]
     Simulation(CrackMesh(*primitives.plane(6, rng=1)), 1).run(params, field)  # JIT
-    mesh = CrackMesh(*primitives.plane(cells, rng=1))
+    mesh = CrackMesh(*(_iso_square(2 * cells * cells) if iso else primitives.plane(cells, rng=1)))
     sim = Simulation(mesh, 1)
     t, c = time.perf_counter(), time.process_time()
     sim.run(params, field)
@@ -265,7 +280,17 @@ def scale_run(cells: int, threads: int, mode: str) -> dict:
             "steps": sim.n_steps, "evaluations": sim.n_evaluations,
             "per_event_ms": 1e3 * dt / max(sim.n_events, 1),
             "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-            "mode": mode}
+            "faces": mesh.n_input_faces, "mode": mode}
+
+
+def _scale_subprocess(cells: int, threads: int, mode: str, iso: bool = False) -> dict:
+    cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), mode]
+    done = subprocess.run(cmd + (["iso"] if iso else []), capture_output=True, text=True,
+                          check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"scaling run {cells} cells, {threads} threads failed:\n"
+                           f"{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def scaling(large: bool, mode: str, quick: bool = False) -> dict[str, float]:
@@ -276,12 +301,7 @@ def scaling(large: bool, mode: str, quick: bool = False) -> dict[str, float]:
         name = 1000000 if cells == 707 else T
         best = None
         for threads in (1, 2):
-            cmd = [sys.executable, __file__, "--scale-run", str(cells), str(threads), mode]
-            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if done.returncode != 0:
-                raise RuntimeError(f"scaling run {cells} cells, {threads} threads failed:\n"
-                                   f"{done.stderr[-3000:]}")
-            r = json.loads(done.stdout.strip().splitlines()[-1])
+            r = _scale_subprocess(cells, threads, mode)
             for k in ("sim_s", "cpu_s", "events", "evaluations", "per_event_ms", "rss_mb"):
                 key = f"per_event_ms_{name}" if k == "per_event_ms" else f"mud_{name}_{k}"
                 out[f"{key}_{threads}t"] = r[k]
@@ -291,12 +311,17 @@ def scaling(large: bool, mode: str, quick: bool = False) -> dict[str, float]:
         out[f"mud_{name}_events"] = best["events"]
         out[f"per_event_ms_{name}"] = best["per_event_ms"]
         out[f"mud_{name}_rss_mb"] = best["rss_mb"]
+        if cells != 707:
+            r = _scale_subprocess(cells, 2, mode, iso=True)
+            for k in ("faces", "sim_s", "events", "evaluations", "per_event_ms"):
+                out[f"mud_iso_{name}_{k}"] = r[k]
     return out
 
 
 def main(argv=None) -> int:
     if argv is None and len(sys.argv) > 1 and sys.argv[1] == "--scale-run":
-        print(json.dumps(scale_run(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4])))
+        print(json.dumps(scale_run(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4],
+                                   sys.argv[5:] == ["iso"])))
         return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
