@@ -11,7 +11,7 @@ import numpy as np
 
 from .geometry import _sym2_eig
 from .relax import face_forces, face_stress_step, stiffness_terms
-from .separation import sym3_max_eigenvalue
+from .separation import _add_m, sym3_max_eigenvalue
 
 DENSE_DIV = 3  #: a step with more than N / DENSE_DIV candidates tests every node
 PAR_MIN = 4096  #: below this many nodes or faces a loop runs on one thread (start-up cost)
@@ -336,15 +336,7 @@ def _node_zeta(faces, W, stress, adj, cnt, v, kappa, face_scale, use_scale, resi
         zeta[v, k] = 0.0
     for part in range(2):
         x, y, z, sign = (sp0, sp1, sp2, -1.0) if part == 0 else (sm0, sm1, sm2, 1.0)
-        n = np.sqrt(x * x + y * y + z * z)
-        if n != 0.0:
-            inv = sign / n
-            zeta[v, 0] += x * x * inv
-            zeta[v, 1] += y * y * inv
-            zeta[v, 2] += z * z * inv
-            zeta[v, 3] += x * y * inv
-            zeta[v, 4] += y * z * inv
-            zeta[v, 5] += x * z * inv
+        _add_m(zeta, v, x, y, z, sign)
     inv = 0.0 if kappa[v] <= 0.0 else 0.5 / kappa[v]
     if use_scale and asum > 0.0:
         inv *= wsum / asum

@@ -43,19 +43,24 @@ from .geometry import _sym2_eig
 from .relax import slot_index
 
 
+@nb.njit(cache=True, fastmath=True, inline="always")
+def _add_outer(acc, v, x, y, z, c):
+    """acc[v] += c · f fᵀ for f = (x, y, z) (packed 6: xx, yy, zz, xy, yz, xz)."""
+    acc[v, 0] += x * x * c
+    acc[v, 1] += y * y * c
+    acc[v, 2] += z * z * c
+    acc[v, 3] += x * y * c
+    acc[v, 4] += y * z * c
+    acc[v, 5] += x * z * c
+
+
 @nb.njit(cache=True, fastmath=True)
 def _add_m(acc, v, x, y, z, sign):
     """acc[v] += sign · m(f) for f = (x, y, z): outer product over length (packed 6)."""
     n = np.sqrt(x * x + y * y + z * z)
     if n == 0.0:
         return
-    inv = sign / n
-    acc[v, 0] += x * x * inv
-    acc[v, 1] += y * y * inv
-    acc[v, 2] += z * z * inv
-    acc[v, 3] += x * y * inv
-    acc[v, 4] += y * z * inv
-    acc[v, 5] += x * z * inv
+    _add_outer(acc, v, x, y, z, sign / n)
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -210,12 +215,7 @@ def _corner_sums(faces, f, i, x, y, z, c, acc, mm, mixed, shared, start, srow, s
     acc[v, 0] += x
     acc[v, 1] += y
     acc[v, 2] += z
-    mm[v, 0] += x * x * c
-    mm[v, 1] += y * y * c
-    mm[v, 2] += z * z * c
-    mm[v, 3] += x * y * c
-    mm[v, 4] += y * z * c
-    mm[v, 5] += x * z * c
+    _add_outer(mm, v, x, y, z, c)
 
 
 @nb.njit(cache=True, fastmath=True, inline="always")
