@@ -48,6 +48,12 @@ CHUNK_FACES = 16384  #: faces per chunk at least: a mesh under 2 × this is one 
 MAX_CHUNKS = 64  #: chunks at most (enough for 64 threads; split children join their parent's)
 
 
+def several_chunks(n_faces: int) -> bool:
+    """Whether a mesh of ``n_faces`` faces is cut into more than one chunk (from
+    2 × :data:`CHUNK_FACES` on; below, the kernels run the plain one-thread scatter)."""
+    return n_faces >= 2 * CHUNK_FACES
+
+
 def chunk_size(n_faces: int) -> int:
     """Faces per chunk for a mesh of ``n_faces`` (the thread count does not enter)."""
     n = min(max(n_faces // CHUNK_FACES, 1), MAX_CHUNKS)

@@ -265,7 +265,7 @@ class Simulation:
         mesh's last change or rebuilt; None (the one-thread kernels) for a mesh of one
         chunk, or while faces wait for ``update_geometry``."""
         m = self.mesh
-        if m.n_faces < 2 * _chunks.CHUNK_FACES or m.dirty_faces:
+        if not _chunks.several_chunks(m.n_faces) or m.dirty_faces:
             return None
         c = self._chunk_state
         if c is not None and c.revision == m.revision - 1 and m.last_update is not None:
